@@ -1,0 +1,33 @@
+"""Batched particle-world scenarios and the ways in: PettingZoo ParallelEnv and SB3 VecEnv."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from sb3_macd.envs.base import Scenario
+from sb3_macd.envs.navigation import Navigation
+from sb3_macd.envs.predator_prey import PredatorPrey
+
+SCENARIOS: dict[str, type[Scenario]] = {cls.name: cls for cls in (Navigation, PredatorPrey)}
+
+
+def scenario_class(name: str) -> type[Scenario]:
+    """The scenario registered under ``name``; a ``ValueError`` lists the known names otherwise."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; expected one of {sorted(SCENARIOS)}") from None
+
+
+def make_scenario(name: str, n_envs: int = 1, seed: int | None = None, **kwargs: Any) -> Scenario:
+    """Build scenario ``name`` with ``n_envs`` batched envs; unknown kwargs raise a ``ValueError``."""
+    cls = scenario_class(name)
+    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "n_envs", "seed"}
+    unknown = sorted(set(kwargs) - accepted)
+    if unknown:
+        raise ValueError(f"{name} takes no argument(s) {unknown}; accepted: {sorted(accepted)}")
+    return cls(n_envs=n_envs, seed=seed, **kwargs)
+
+
+__all__ = ["SCENARIOS", "Navigation", "PredatorPrey", "Scenario", "make_scenario", "scenario_class"]

@@ -1,0 +1,240 @@
+"""What every scenario shares: batched state, seeding, range-limited observations, episode book-keeping."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from sb3_macd.envs.world import N_ACTIONS, BatchedWorld, pairwise_distance
+
+
+@dataclass
+class StepResult:
+    """Everything one batched step returns (``B`` envs, ``N`` learning agents)."""
+
+    obs: np.ndarray  #: (B, N, D) float32
+    comm: np.ndarray  #: (B, N, N) float32, 1 where two agents can communicate
+    rewards: np.ndarray  #: (B, N) per-agent rewards
+    terminated: np.ndarray  #: (B,) bool, success
+    truncated: np.ndarray  #: (B,) bool, time limit reached without success
+    infos: list[dict[str, Any]] = field(default_factory=list)
+
+
+def nearest_visible(
+    delta: tuple[np.ndarray, np.ndarray],
+    dist: np.ndarray,
+    visible: np.ndarray,
+    k: int,
+    vel: np.ndarray | None = None,
+    own_vel: np.ndarray | None = None,
+) -> np.ndarray:
+    """The ``k`` nearest visible entities of one kind, closest first, zero-padded.
+
+    Each slot holds the relative position, the relative velocity when ``vel`` is given,
+    and a visibility flag (1 for a real entity, 0 for padding).
+
+    :param delta: x and y offsets to the entities, each of shape ``(B, n, m)``
+    :param dist: distances, shape ``(B, n, m)``
+    :param visible: which entities each observer sees, shape ``(B, n, m)``
+    :param k: number of slots
+    :param vel: the entities' velocities, shape ``(B, m, 2)``
+    :param own_vel: the observers' velocities, shape ``(B, n, 2)`` (needed with ``vel``)
+    :return: features, shape ``(B, n, k * (3 or 5))``
+    """
+    bsz, n, m = dist.shape
+    width = 3 if vel is None else 5
+    out = np.zeros((bsz, n, k, width), dtype=np.float32)
+    if k == 0 or m == 0:
+        return out.reshape(bsz, n, k * width)
+    keyed = np.where(visible, dist, np.inf)
+    take = min(k, m)
+    if take < m:
+        order = np.argpartition(keyed, take - 1, axis=-1)[..., :take]
+        order = np.take_along_axis(order, np.argsort(np.take_along_axis(keyed, order, -1), axis=-1, kind="stable"), -1)
+    else:
+        order = np.argsort(keyed, axis=-1, kind="stable")
+    flag = np.take_along_axis(visible, order, axis=-1)
+    out[:, :, :take, 0] = np.take_along_axis(delta[0], order, axis=-1)
+    out[:, :, :take, 1] = np.take_along_axis(delta[1], order, axis=-1)
+    if vel is not None:
+        for axis in (0, 1):
+            gathered = np.take_along_axis(np.broadcast_to(vel[:, None, :, axis], (bsz, n, m)), order, axis=-1)
+            out[:, :, :take, 2 + axis] = gathered - own_vel[:, :, None, axis]
+    out[:, :, :take, width - 1] = flag
+    out[:, :, :take] *= flag[..., None]
+    return out.reshape(bsz, n, k * width)
+
+
+class Scenario:
+    """Base class of the batched scenarios: ``n_envs`` teams of ``n_agents`` learning agents.
+
+    Subclasses define the entities (``_make_world``), spawning (``_spawn``), scripted entities
+    (``_scripted_control``), observations (``_observe``) and rewards (``_reward_and_success``).
+
+    :param n_envs: number of independent episodes stepped together
+    :param detection_range: an agent observes entities within this distance
+    :param comm_range: two agents can communicate within this distance
+    :param max_steps: time limit; reaching it without success truncates the episode
+    :param arena_size: entities spawn in ``[-arena_size, arena_size]^2``
+    :param seed: seed of env 0; env ``b`` uses ``seed + b``
+    """
+
+    name: ClassVar[str] = ""
+    agent_prefix: ClassVar[str] = "agent"
+
+    def __init__(
+        self,
+        n_envs: int = 1,
+        detection_range: float = 1.0,
+        comm_range: float = 1.5,
+        max_steps: int = 50,
+        arena_size: float = 1.0,
+        seed: int | None = None,
+    ) -> None:
+        if int(n_envs) < 1:
+            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        for key, value in (("detection_range", detection_range), ("comm_range", comm_range), ("arena_size", arena_size)):
+            if not value > 0:
+                raise ValueError(f"{key} must be > 0, got {value}")
+        if int(max_steps) < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        self.n_envs = int(n_envs)
+        self.detection_range = float(detection_range)
+        self.comm_range = float(comm_range)
+        self.max_steps = int(max_steps)
+        self.arena_size = float(arena_size)
+        self.world: BatchedWorld = self._make_world()
+        self.agent_index = np.arange(self.n_agents)
+        self.t = np.zeros(self.n_envs, dtype=np.int64)
+        self.episode_rewards = np.zeros((self.n_envs, self.n_agents))
+        self.rngs: list[np.random.Generator] = []
+        self._geometry: dict[tuple[int, int, int, int], tuple] = {}
+        self.seed(seed)
+
+    # -- to be defined by scenarios --------------------------------------------------------------
+    n_agents: int
+    obs_dim: int
+
+    def _make_world(self) -> BatchedWorld:
+        raise NotImplementedError
+
+    def _spawn(self, b: int, rng: np.random.Generator) -> None:
+        """Place every entity of env ``b`` for a new episode."""
+        raise NotImplementedError
+
+    def _scripted_control(self) -> np.ndarray | None:
+        """Control force on scripted entities, shape ``(B, E, 2)``, or ``None``."""
+        return None
+
+    def _observe(self, envs: np.ndarray | None) -> np.ndarray:
+        """Observations of the agents of ``envs`` (``None``: all), shape ``(len(envs), N, D)``."""
+        raise NotImplementedError
+
+    def _reward_and_success(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Per-agent rewards (B, N), success (B,) and extra per-env episode info after a step."""
+        raise NotImplementedError
+
+    # -- shared machinery ------------------------------------------------------------------------
+    def offsets(self, envs: np.ndarray | None, first: slice, second: slice) -> tuple:
+        """``pairwise_distance`` between two entity ranges, memoised over all envs until the world moves.
+
+        Observations, communication and rewards of one step look at the same pairs; computing them once
+        halves the cost of a step at large N.
+        """
+        pos = self.world.pos
+        if envs is not None:
+            return pairwise_distance(pos[envs, first], pos[envs, second])
+        key = (first.start or 0, first.stop or -1, second.start or 0, second.stop or -1)
+        if key not in self._geometry:
+            self._geometry[key] = pairwise_distance(pos[:, first], pos[:, second])
+        return self._geometry[key]
+
+    @property
+    def agent_names(self) -> list[str]:
+        return [f"{self.agent_prefix}_{i}" for i in range(self.n_agents)]
+
+    def seed(self, seed: int | Sequence[int | None] | None = None) -> None:
+        """Reseed every env: an int seeds env ``b`` with ``seed + b``; a sequence gives one seed per env."""
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds = [None if seed is None else int(seed) + b for b in range(self.n_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.n_envs:
+                raise ValueError(f"expected {self.n_envs} seeds, one per env, got {len(seeds)}")
+        self.rngs = [np.random.default_rng(s) for s in seeds]
+
+    def reset(self, envs: np.ndarray | Sequence[int] | None = None) -> np.ndarray:
+        """Start new episodes in ``envs`` (all by default) and return their observations."""
+        envs = np.arange(self.n_envs) if envs is None else np.asarray(envs, dtype=np.int64)
+        self._geometry.clear()
+        for b in envs:
+            self.world.vel[b] = 0.0
+            self.world.active[b] = True
+            self._spawn(int(b), self.rngs[b])
+        self.t[envs] = 0
+        self.episode_rewards[envs] = 0.0
+        return self._observe(None if len(envs) == self.n_envs else envs)
+
+    def observe(self, envs: np.ndarray | None = None) -> np.ndarray:
+        """Observations of the agents of ``envs`` (all by default), shape ``(len(envs), N, D)``."""
+        return self._observe(None if envs is None else np.asarray(envs))
+
+    def communication(self, envs: np.ndarray | None = None) -> np.ndarray:
+        """``comm[b, i, j] = 1`` iff agents i != j of env b are within ``comm_range``, shape ``(B, N, N)``."""
+        agents = slice(0, self.n_agents)
+        _, dist = self.offsets(envs, agents, agents)
+        comm = (dist <= self.comm_range).astype(np.float32)
+        comm[:, self.agent_index, self.agent_index] = 0.0
+        return comm
+
+    def check_actions(self, actions: np.ndarray) -> np.ndarray:
+        """Validate a batch of actions, shape ``(B, N)`` of integers in ``0..4``; no silent clipping."""
+        arr = np.asarray(actions)
+        if arr.shape != (self.n_envs, self.n_agents):
+            raise ValueError(
+                f"expected actions of shape ({self.n_envs}, {self.n_agents}) (n_envs, n_agents), got {arr.shape}"
+            )
+        if not np.issubdtype(arr.dtype, np.integer):
+            if not np.all(np.mod(arr, 1) == 0):
+                raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {arr}")
+            arr = arr.astype(np.int64)
+        if arr.min(initial=0) < 0 or arr.max(initial=0) >= N_ACTIONS:
+            raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got values {np.unique(arr)}")
+        return arr
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Apply one joint action per env and advance all envs; does not reset finished envs."""
+        actions = self.check_actions(actions)
+        control = np.zeros_like(self.world.pos)
+        scripted = self._scripted_control()
+        if scripted is not None:
+            control += scripted
+        control[:, : self.n_agents] += BatchedWorld.control_force(actions, self.world.accel[: self.n_agents])
+        self.world.step(control)
+        self._geometry.clear()
+        self.t += 1
+        rewards, success, extra = self._reward_and_success()
+        self.episode_rewards += rewards
+        terminated = success
+        truncated = (self.t >= self.max_steps) & ~terminated
+        done = terminated | truncated
+        infos: list[dict[str, Any]] = [{} for _ in range(self.n_envs)]
+        for b in np.flatnonzero(done):
+            steps = int(self.t[b])
+            infos[b] = {
+                "success": bool(success[b]),
+                "steps": steps,
+                "agent_rewards": self.episode_rewards[b].copy(),
+                # Paper's "reward": the team's mean per-agent reward per step, over the episode.
+                "mean_reward": float(self.episode_rewards[b].mean() / steps),
+                **{key: value[b].item() if np.ndim(value[b]) == 0 else value[b].copy() for key, value in extra.items()},
+            }
+        return StepResult(self.observe(), self.communication(), rewards, terminated, truncated, infos)
+
+    @classmethod
+    def observation_width(cls, **kwargs: Any) -> int:
+        """Width ``D`` of one agent's observation for these scenario kwargs."""
+        return cls(n_envs=1, **kwargs).obs_dim

@@ -1,0 +1,142 @@
+"""Predator-prey (MPE's simple_tag bodies): learned predators hunt scripted, faster preys."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_macd.envs.base import Scenario, nearest_visible
+from sb3_macd.envs.world import _ACTION_DIRECTIONS, N_ACTIONS, BatchedWorld
+
+
+class PredatorPrey(Scenario):
+    """P learned predators capture Q scripted preys among obstacles.
+
+    Bodies as MPE's simple_tag: predators size 0.075, accel 3.0, max speed 1.0; preys size 0.05,
+    accel 4.0, max speed 1.3; obstacles size 0.2, fixed. A prey touched by a predator is captured and
+    leaves the world; every predator touching it gets ``capture_reward``. Each predator also gets
+    ``-shaping * distance to the nearest remaining prey`` per step (0 disables it). Success: all preys
+    captured; the episode then terminates.
+
+    Preys see everything: each flees the predators (inverse-distance weighted), is pushed back from the
+    arena's border and takes the discrete move best aligned with that; with probability ``prey_noise``
+    it moves at random instead (seeded per env).
+
+    Observation of a predator (width ``4 + 5 * k_predators + 5 * k_preys + 3 * k_obstacles``): own velocity
+    and position; nearest visible other predators and remaining preys (relative position, relative velocity,
+    flag); nearest visible obstacles (relative position, flag); zero-padded.
+    """
+
+    name = "predator_prey"
+    agent_prefix = "predator"
+
+    def __init__(
+        self,
+        n_envs: int = 1,
+        n_predators: int = 3,
+        n_preys: int = 1,
+        n_obstacles: int = 2,
+        detection_range: float = 1.0,
+        comm_range: float = 1.5,
+        max_steps: int = 100,
+        k_predators: int = 3,
+        k_preys: int = 2,
+        k_obstacles: int = 2,
+        arena_size: float = 1.0,
+        capture_reward: float = 10.0,
+        shaping: float = 0.1,
+        prey_noise: float = 0.1,
+        seed: int | None = None,
+    ) -> None:
+        for key, value in (("n_predators", n_predators), ("n_preys", n_preys)):
+            if int(value) < 1:
+                raise ValueError(f"{key} must be >= 1, got {value}")
+        if int(n_obstacles) < 0 or min(k_predators, k_preys, k_obstacles) < 0:
+            raise ValueError("n_obstacles and the k_* slot counts must be >= 0")
+        if not 0.0 <= prey_noise <= 1.0:
+            raise ValueError(f"prey_noise is a probability, got {prey_noise}")
+        self.n_agents = self.n_predators = int(n_predators)
+        self.n_preys = int(n_preys)
+        self.n_obstacles = int(n_obstacles)
+        self.k_predators, self.k_preys, self.k_obstacles = int(k_predators), int(k_preys), int(k_obstacles)
+        self.capture_reward = float(capture_reward)
+        self.shaping = float(shaping)
+        self.prey_noise = float(prey_noise)
+        self.obs_dim = 4 + 5 * self.k_predators + 5 * self.k_preys + 3 * self.k_obstacles
+        self.prey_slice = slice(self.n_predators, self.n_predators + self.n_preys)
+        self.obstacle_slice = slice(self.n_predators + self.n_preys, self.n_predators + self.n_preys + self.n_obstacles)
+        super().__init__(n_envs, detection_range, comm_range, max_steps, arena_size, seed)
+
+    def _make_world(self) -> BatchedWorld:
+        p, q, o = self.n_predators, self.n_preys, self.n_obstacles
+        kind = np.array([0] * p + [1] * q + [2] * o)
+        return BatchedWorld(
+            self.n_envs,
+            size=np.array([0.075, 0.05, 0.2])[kind],
+            movable=kind < 2,
+            collide=np.ones(len(kind), dtype=bool),
+            accel=np.array([3.0, 4.0, 0.0])[kind],
+            max_speed=np.array([1.0, 1.3, np.inf])[kind],
+        )
+
+    @property
+    def prey_alive(self) -> np.ndarray:
+        return self.world.active[:, self.prey_slice]
+
+    def _spawn(self, b: int, rng: np.random.Generator) -> None:
+        a = self.arena_size
+        movers = self.n_predators + self.n_preys
+        self.world.pos[b, :movers] = rng.uniform(-a, a, (movers, 2))
+        self.world.pos[b, movers:] = rng.uniform(-0.9 * a, 0.9 * a, (self.n_obstacles, 2))
+
+    def prey_actions(self) -> np.ndarray:
+        """The scripted preys' discrete actions, shape ``(B, Q)``."""
+        prey_pos = self.world.pos[:, self.prey_slice]
+        delta, dist = self.offsets(None, slice(0, self.n_predators), self.prey_slice)  # predator -> prey
+        inv_sq = 1.0 / np.maximum(dist, 1e-6) ** 2
+        away = np.stack(((delta[0] * inv_sq).sum(axis=1), (delta[1] * inv_sq).sum(axis=1)), axis=-1)  # (B, Q, 2)
+        away /= np.maximum(np.linalg.norm(away, axis=-1, keepdims=True), 1e-6)
+        a = self.arena_size
+        border = np.clip((np.abs(prey_pos) - 0.7 * a) / (0.3 * a), 0.0, None)
+        direction = away - 2.0 * np.sign(prey_pos) * border
+        actions = np.argmax(direction @ _ACTION_DIRECTIONS[1:].T, axis=-1) + 1
+        draws = np.stack([rng.random(2 * self.n_preys) for rng in self.rngs])
+        explore = draws[:, : self.n_preys] < self.prey_noise
+        random_action = np.minimum((draws[:, self.n_preys :] * N_ACTIONS).astype(np.int64), N_ACTIONS - 1)
+        return np.where(explore, random_action, actions)
+
+    def _scripted_control(self) -> np.ndarray:
+        control = np.zeros_like(self.world.pos)
+        control[:, self.prey_slice] = BatchedWorld.control_force(self.prey_actions(), self.world.accel[self.prey_slice])
+        return control
+
+    def _observe(self, envs: np.ndarray | None) -> np.ndarray:
+        w, me = self.world, slice(0, self.n_predators)
+        rows = slice(None) if envs is None else envs
+        vel, alive = w.vel[rows], w.active[rows][:, self.prey_slice]
+        me_vel = vel[:, me]
+        blocks = [me_vel.astype(np.float32), w.pos[rows][:, me].astype(np.float32)]
+        d_pp, r_pp = self.offsets(envs, me, me)
+        see = r_pp <= self.detection_range
+        see[:, self.agent_index, self.agent_index] = False
+        blocks.append(nearest_visible(d_pp, r_pp, see, self.k_predators, me_vel, me_vel))
+        d_pq, r_pq = self.offsets(envs, me, self.prey_slice)
+        see = (r_pq <= self.detection_range) & alive[:, None, :]
+        blocks.append(nearest_visible(d_pq, r_pq, see, self.k_preys, vel[:, self.prey_slice], me_vel))
+        d_po, r_po = self.offsets(envs, me, self.obstacle_slice)
+        blocks.append(nearest_visible(d_po, r_po, r_po <= self.detection_range, self.k_obstacles))
+        return np.concatenate(blocks, axis=-1)
+
+    def _reward_and_success(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        w, p = self.world, self.n_predators
+        _, dist = self.offsets(None, slice(0, p), self.prey_slice)  # (B, P, Q)
+        alive = self.prey_alive
+        touching = (dist < w.size[:p, None] + w.size[None, self.prey_slice]) & alive[:, None, :]
+        rewards = self.capture_reward * touching.sum(axis=2).astype(np.float64)
+        captured = touching.any(axis=1)
+        w.active[:, self.prey_slice] &= ~captured
+        alive = self.prey_alive
+        if self.shaping:
+            nearest = np.where(alive[:, None, :], dist, np.inf).min(axis=2)
+            rewards -= self.shaping * np.where(np.isfinite(nearest), nearest, 0.0)
+        success = ~alive.any(axis=1)
+        return rewards, success, {"captures": (~alive).sum(axis=1)}
