@@ -1,0 +1,79 @@
+"""Soft communication network (paper III-B, eqs. 12-14): masked multi-head graph attention, K hops."""
+
+from __future__ import annotations
+
+import torch as th
+import torch.nn.functional as F
+from torch import nn
+
+
+class GraphAttentionHop(nn.Module):
+    """One hop of multi-head graph attention restricted to the kept edges.
+
+    ``e_ij = LeakyReLU(a_dst . W h_i + a_src . W h_j)`` (the single-layer feed-forward score of eq. 12,
+    split into its receiver and sender halves), ``alpha_ij`` = softmax of ``e_ij`` over the kept neighbours
+    ``j`` of ``i`` only (eq. 13), messages ``sum_j alpha_ij W h_j`` per head, heads concatenated and passed
+    through ELU (eq. 14); a residual connection and LayerNorm keep deep stacks stable.
+
+    The edge mask enters the softmax multiplicatively, ``alpha_ij = m_ij exp(e_ij) / sum_k m_ik exp(e_ik)``,
+    so a straight-through Gumbel mask passes gradients back to the edge selector. The diagonal must be 1:
+    an agent with no kept neighbour attends to itself only.
+
+    :param dim: node feature width (divisible by ``n_heads``)
+    :param n_heads: attention heads
+    """
+
+    def __init__(self, dim: int, n_heads: int = 4, negative_slope: float = 0.2) -> None:
+        super().__init__()
+        if dim % n_heads:
+            raise ValueError(f"hidden size {dim} must be divisible by the number of heads {n_heads}")
+        self.n_heads, self.head_dim = n_heads, dim // n_heads
+        self.negative_slope = negative_slope
+        self.proj = nn.Linear(dim, dim, bias=False)
+        self.att_dst = nn.Parameter(th.empty(n_heads, self.head_dim))
+        self.att_src = nn.Parameter(th.empty(n_heads, self.head_dim))
+        nn.init.xavier_uniform_(self.att_dst)
+        nn.init.xavier_uniform_(self.att_src)
+        self.norm = nn.LayerNorm(dim)
+
+    def forward(self, h: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :param h: node features, shape ``(B, N, dim)``
+        :param mask: kept edges ``mask[b, i, j]`` (i receives from j), diagonal 1, shape ``(B, N, N)``
+        :return: new features ``(B, N, dim)`` and attention ``(B, heads, N, N)``
+        """
+        bsz, n, dim = h.shape
+        z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
+        score_dst = (z * self.att_dst).sum(-1).transpose(1, 2)  # (B, heads, N): receiver i
+        score_src = (z * self.att_src).sum(-1).transpose(1, 2)  # (B, heads, N): sender j
+        e = F.leaky_relu(score_dst.unsqueeze(-1) + score_src.unsqueeze(-2), self.negative_slope)
+        m = mask.unsqueeze(1)
+        # Max over candidate edges only, for a stable exp; masked entries then contribute exactly 0.
+        e_max = e.masked_fill(m <= 0, float("-inf")).amax(-1, keepdim=True).detach()
+        weights = m * th.exp((e - e_max).masked_fill(m <= 0, 0.0))
+        attention = weights / weights.sum(-1, keepdim=True)
+        messages = th.einsum("bhij,bjhd->bihd", attention, z).reshape(bsz, n, dim)
+        return self.norm(h + F.elu(messages)), attention
+
+
+class SoftCommunicationNetwork(nn.Module):
+    """``n_hops`` hops of :class:`GraphAttentionHop` over the same kept-edge mask (K-hop communication).
+
+    :param dim: node feature width
+    :param n_heads: attention heads per hop
+    :param n_hops: number of hops K
+    """
+
+    def __init__(self, dim: int, n_heads: int = 4, n_hops: int = 2) -> None:
+        super().__init__()
+        if n_hops < 0:
+            raise ValueError(f"n_hops must be >= 0, got {n_hops}")
+        self.hops = nn.ModuleList(GraphAttentionHop(dim, n_heads) for _ in range(n_hops))
+
+    def forward(self, h: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
+        """Return the final node features and every hop's attention ``(B, heads, N, N)``."""
+        attentions = []
+        for hop in self.hops:
+            h, attention = hop(h, mask)
+            attentions.append(attention)
+        return h, attentions

@@ -1,0 +1,286 @@
+"""``MACDPolicy``: an SB3 ``ActorCriticPolicy`` over the joint observation, with CDN + SCN inside.
+
+Data flow, batched over ``(batch, agents)`` with weights shared by all agents::
+
+    obs (B, N, D) --CDN--> hidden, cognition C, kept edges      (comm="cdn")
+                  --MLP--> hidden, fixed edges                  (comm="range" | "full" | "none")
+    node features (B, N, H) --SCN, K hops over kept edges--> agent states (B, N, H)
+    agent states --actor head (per agent)--> logits (B, N, 5)
+    agent states --mean+max pool--> critic --> value (B, 1)
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import MultiCategoricalDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+from torch.distributions import Categorical
+
+from sb3_macd.nn.cdn import CDNOutput, CognitionDifferenceNetwork, mlp
+from sb3_macd.nn.scn import SoftCommunicationNetwork
+
+COMM_MODES = ("cdn", "range", "full", "none")
+
+
+class SharedCategoricalDistribution(MultiCategoricalDistribution):
+    """``MultiDiscrete([n] * N)`` as one batched ``Categorical`` over ``(B, N, n)`` logits.
+
+    SB3's ``MultiCategoricalDistribution`` loops over the N sub-actions in Python; every sub-action here
+    has the same ``n``, so one ``Categorical`` covers them all. The joint log-probability and entropy are
+    sums over agents, exactly as SB3's; ``agent_log_prob``/``agent_entropy`` give the per-agent terms.
+    """
+
+    def __init__(self, action_dims: list[int]) -> None:
+        super().__init__(action_dims)
+        self.n_actions = int(action_dims[0])
+
+    def proba_distribution(self, action_logits: th.Tensor) -> SharedCategoricalDistribution:
+        self.distribution = Categorical(logits=action_logits.reshape(action_logits.shape[0], -1, self.n_actions))
+        return self
+
+    def agent_log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return self.distribution.log_prob(actions.reshape(actions.shape[0], -1).long())
+
+    def agent_entropy(self) -> th.Tensor:
+        return self.distribution.entropy()
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return self.agent_log_prob(actions).sum(-1)
+
+    def entropy(self) -> th.Tensor:
+        return self.agent_entropy().sum(-1)
+
+    def sample(self) -> th.Tensor:
+        return self.distribution.sample()
+
+    def mode(self) -> th.Tensor:
+        return self.distribution.logits.argmax(-1)
+
+
+class CommOutput(NamedTuple):
+    """Per-agent states and what the communication did, for losses, logging and plots."""
+
+    states: th.Tensor  #: (B, N, H)
+    edges: th.Tensor  #: kept edges, diagonal 1, (B, N, N)
+    attention: list[th.Tensor]  #: one (B, heads, N, N) per hop
+    cdn: CDNOutput | None  #: CDN internals (comm="cdn" only)
+
+
+class MACDFeaturesExtractor(BaseFeaturesExtractor):
+    """CDN (or a plain shared encoder) followed by the SCN; outputs per-agent states ``(B, N, H)``.
+
+    ``features_dim`` is the per-agent width ``H``. The team size N is read from the input, so the same
+    weights run at any N.
+
+    :param observation_space: the joint ``Dict(obs=Box(N, D), comm=Box(N, N))`` space
+    :param comm: ``"cdn"`` MACD-RL; ``"range"`` TRANSFER-style attention over every agent in range;
+        ``"full"`` attention over all agents; ``"none"`` no communication
+    :param hidden_dim: width ``H`` of agent states
+    :param cognition_dim: size of the VAE cognition (``"cdn"``)
+    :param n_heads: attention heads
+    :param n_hops: communication hops K
+    :param tau: Gumbel-Softmax temperature (``"cdn"``)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        comm: str = "cdn",
+        hidden_dim: int = 64,
+        cognition_dim: int = 16,
+        n_heads: int = 4,
+        n_hops: int = 2,
+        tau: float = 1.0,
+    ) -> None:
+        check_joint_space(observation_space)
+        super().__init__(observation_space, features_dim=hidden_dim)
+        if comm not in COMM_MODES:
+            raise ValueError(f"unknown comm mode {comm!r}; expected one of {COMM_MODES}")
+        self.comm = comm
+        obs_dim = observation_space["obs"].shape[1]
+        self.obs_dim = obs_dim
+        if comm == "cdn":
+            self.cdn = CognitionDifferenceNetwork(obs_dim, hidden_dim, cognition_dim, tau=tau)
+            self.node = mlp([hidden_dim + cognition_dim, hidden_dim], last_activation=True)
+        else:
+            self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
+        self.scn = SoftCommunicationNetwork(hidden_dim, n_heads, n_hops)
+
+    def communicate(self, observations: dict[str, th.Tensor], deterministic: bool = False) -> CommOutput:
+        obs, comm = observations["obs"], observations["comm"]
+        if obs.shape[-1] != self.obs_dim:
+            raise ValueError(f"this policy expects per-agent observations of width {self.obs_dim}, got {obs.shape[-1]}")
+        n = obs.shape[1]
+        eye = th.eye(n, dtype=obs.dtype, device=obs.device)
+        cdn_out = None
+        if self.comm == "cdn":
+            cdn_out = self.cdn(obs, comm, deterministic=deterministic)
+            nodes = self.node(th.cat([cdn_out.hidden, cdn_out.cognition], dim=-1))
+            edges = cdn_out.edges
+        else:
+            nodes = self.encoder(obs)
+            if self.comm == "range":
+                edges = comm * (1.0 - eye) + eye
+            elif self.comm == "full":
+                edges = th.ones_like(comm)
+            else:
+                edges = eye.expand_as(comm)
+        states, attention = self.scn(nodes, edges)
+        return CommOutput(states, edges, attention, cdn_out)
+
+    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
+        return self.communicate(observations).states
+
+
+class AgentHeads(nn.Module):
+    """The policy's "mlp_extractor": per-agent actor latent and a pooled, centralised critic latent."""
+
+    def __init__(self, hidden_dim: int) -> None:
+        super().__init__()
+        self.latent_dim_pi = self.latent_dim_vf = hidden_dim
+        self.actor = mlp([hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
+        self.critic = mlp([2 * hidden_dim, hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
+
+    def forward(self, states: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(states), self.forward_critic(states)
+
+    def forward_actor(self, states: th.Tensor) -> th.Tensor:
+        return self.actor(states)
+
+    def forward_critic(self, states: th.Tensor) -> th.Tensor:
+        # Mean and max over agents: invariant to their order and defined at any N (eq. 15's centralised Q).
+        return self.critic(th.cat([states.mean(dim=1), states.amax(dim=1)], dim=-1))
+
+
+class EvaluatedActions(NamedTuple):
+    """``MACDPolicy.evaluate_actions_detailed`` output: everything ``MACDPPO.train`` needs from one pass."""
+
+    values: th.Tensor  #: (B,)
+    agent_log_prob: th.Tensor  #: (B, N)
+    agent_entropy: th.Tensor  #: (B, N)
+    comm: CommOutput
+
+
+def check_joint_space(observation_space: spaces.Space) -> None:
+    """Raise a ``ValueError`` unless ``observation_space`` is the joint ``Dict(obs=(N, D), comm=(N, N))``."""
+    ok = (
+        isinstance(observation_space, spaces.Dict)
+        and set(observation_space.spaces) == {"obs", "comm"}
+        and len(observation_space["obs"].shape) == 2
+        and observation_space["comm"].shape == (observation_space["obs"].shape[0],) * 2
+    )
+    if not ok:
+        raise ValueError(
+            "MACDPolicy needs the joint observation Dict(obs=Box(N, D), comm=Box(0, 1, (N, N))) of "
+            f"sb3_macd.make_vec_env or joint_agents_v0, got {observation_space}"
+        )
+
+
+class MACDPolicy(ActorCriticPolicy):
+    """MACD-RL actor-critic (and its baselines) for the joint multi-agent observation.
+
+    Every network is shared across agents, so a model trained at one team size acts at any other.
+    Acting deterministically (``predict(..., deterministic=True)``) also uses the posterior mean cognition
+    and the argmax edges; otherwise edges are Gumbel samples.
+
+    :param comm: ``"cdn"`` (MACD-RL), ``"range"`` (TRANSFER), ``"full"``, ``"none"``
+    :param hidden_dim: agent state width
+    :param cognition_dim: VAE cognition size
+    :param n_heads: attention heads
+    :param n_hops: communication hops
+    :param tau: Gumbel-Softmax temperature
+    :param kwargs: the rest of ``ActorCriticPolicy``'s arguments (``ortho_init``, ``optimizer_kwargs``, ...)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.MultiDiscrete,
+        lr_schedule: Schedule,
+        comm: str = "cdn",
+        hidden_dim: int = 64,
+        cognition_dim: int = 16,
+        n_heads: int = 4,
+        n_hops: int = 2,
+        tau: float = 1.0,
+        **kwargs: Any,
+    ) -> None:
+        check_joint_space(observation_space)
+        n_agents = observation_space["obs"].shape[0]
+        if not isinstance(action_space, spaces.MultiDiscrete) or len(set(action_space.nvec.tolist())) != 1:
+            raise ValueError(f"MACDPolicy needs MultiDiscrete([n] * N) actions, got {action_space}")
+        if len(action_space.nvec) != n_agents:
+            raise ValueError(f"{n_agents} agents observed but {len(action_space.nvec)} actions in {action_space}")
+        for key in ("features_extractor_class", "net_arch"):
+            kwargs.pop(key, None)  # fixed by this policy (present when loading a saved model)
+        kwargs["features_extractor_kwargs"] = dict(
+            comm=comm, hidden_dim=hidden_dim, cognition_dim=cognition_dim, n_heads=n_heads, n_hops=n_hops, tau=tau
+        )
+        super().__init__(observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.action_dist = SharedCategoricalDistribution(self.action_space.nvec.tolist())
+        hidden = self.features_dim
+        self.mlp_extractor = AgentHeads(hidden)
+        self.action_net = nn.Linear(hidden, int(self.action_space.nvec[0]))  # per agent, any N
+        self.value_net = nn.Linear(hidden, 1)
+        if self.ortho_init:
+            for module, gain in ((self.features_extractor, np.sqrt(2)), (self.mlp_extractor, np.sqrt(2)),
+                                 (self.action_net, 0.01), (self.value_net, 1.0)):
+                module.apply(lambda m, g=gain: self.init_weights(m, gain=g))
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.pop("features_extractor_class")
+        data.pop("net_arch")
+        data.update(data.pop("features_extractor_kwargs"))  # comm, hidden_dim, ... as our own arguments
+        return data
+
+    @property
+    def comm_mode(self) -> str:
+        return self.features_extractor.comm
+
+    # -- one pass through everything ---------------------------------------------------------------
+    def _run(self, obs: PyTorchObs, deterministic: bool) -> tuple[SharedCategoricalDistribution, th.Tensor, CommOutput]:
+        preprocessed = {key: value.float() for key, value in obs.items()}
+        out = self.features_extractor.communicate(preprocessed, deterministic=deterministic)
+        latent_pi, latent_vf = self.mlp_extractor(out.states)
+        distribution = self.action_dist.proba_distribution(self.action_net(latent_pi))
+        return distribution, self.value_net(latent_vf), out
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        distribution, values, _ = self._run(obs, deterministic)
+        actions = distribution.get_actions(deterministic=deterministic)
+        return actions, values, distribution.log_prob(actions)
+
+    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        distribution, values, _ = self._run(obs, deterministic=False)
+        return values, distribution.log_prob(actions), distribution.entropy()
+
+    def evaluate_actions_detailed(self, obs: PyTorchObs, actions: th.Tensor) -> EvaluatedActions:
+        """Values, per-agent log-probabilities and entropies, and the communication internals, in one pass."""
+        distribution, values, out = self._run(obs, deterministic=False)
+        return EvaluatedActions(values.flatten(), distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
+
+    def get_distribution(self, obs: PyTorchObs) -> SharedCategoricalDistribution:
+        return self._run(obs, deterministic=False)[0]
+
+    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
+        return self._run(obs, deterministic=False)[1]
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        return self._run(observation, deterministic)[0].get_actions(deterministic=deterministic)
+
+    @th.no_grad()
+    def communication(self, obs: PyTorchObs, deterministic: bool = True) -> CommOutput:
+        """Kept edges and attention for a batch of joint observations (for plots and logs)."""
+        obs_tensor, _ = self.obs_to_tensor(obs) if not isinstance(obs.get("obs"), th.Tensor) else (obs, True)
+        return self._run(obs_tensor, deterministic)[2]

@@ -1,0 +1,208 @@
+"""``MACDPPO``: SB3's PPO with the cognition-difference (VAE) loss of eq. 20 and multi-agent ratio clipping."""
+
+from __future__ import annotations
+
+import io
+import pathlib
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+import torch.nn.functional as F
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.utils import explained_variance
+
+from sb3_macd.policies import MACDPolicy
+
+RATIO_MODES = ("agent", "joint")
+
+
+class MACDPPO(PPO):
+    """PPO for MACD-RL: minimises ``vf_coef * L_V + L_pi - ent_coef * H + cd_coef * L_cd`` (paper eq. 20).
+
+    ``L_cd`` is the CDN's VAE loss, reconstruction L2 + KL(q || N(0, I)) averaged over agents (eq. 19).
+    Everything else is SB3's ``PPO.train``: clipping, value clipping, ``target_kl`` early stop, advantage
+    normalisation, gradient clipping, and its logging keys, plus ``train/cd_loss``, ``train/cd_recon``,
+    ``train/cd_kl``, ``comm/kept_edge_fraction`` and ``comm/mean_degree``.
+
+    :param ratio_mode: ``"agent"`` clips each agent's probability ratio separately against the shared team
+        advantage and averages the clipped objectives (as MAPPO); ``"joint"`` clips the ratio of the joint
+        action's probability (SB3's behaviour for MultiDiscrete). See benchmarks/RESULTS.md for which learns
+        faster. In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
+        with N.
+    :param cd_coef: weight ``beta4`` of the VAE loss
+    :param kwargs: everything ``stable_baselines3.PPO`` takes
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "MACDPolicy": MACDPolicy}
+
+    def __init__(self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "agent", **kwargs: Any) -> None:
+        if ratio_mode not in RATIO_MODES:
+            raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")
+        if cd_coef < 0:
+            raise ValueError(f"cd_coef must be >= 0, got {cd_coef}")
+        self.cd_coef = float(cd_coef)
+        self.ratio_mode = ratio_mode
+        super().__init__(policy, env, **kwargs)
+
+    def train(self) -> None:
+        if not isinstance(self.policy, MACDPolicy):
+            return super().train()
+        policy = self.policy
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        use_cd = policy.comm_mode == "cdn" and self.cd_coef > 0
+
+        # The whole rollout once, then our own minibatches: per-agent clipping needs per-agent old
+        # log-probabilities, which SB3's buffer does not keep (it stores the joint one).
+        data = next(self.rollout_buffer.get(batch_size=None))
+        actions = data.actions.long()
+        total = len(actions)
+        old_agent_log_prob = self._agent_log_probs(data.observations, actions) if self.ratio_mode == "agent" else None
+
+        logs: dict[str, list[float]] = {k: [] for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree")}
+        approx_kl_divs: list[float] = []
+        continue_training = True
+        loss = th.zeros(())
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            order = th.randperm(total)
+            for start in range(0, total, self.batch_size):
+                idx = order[start : start + self.batch_size]
+                obs = {key: value[idx] for key, value in data.observations.items()}
+                evaluated = policy.evaluate_actions_detailed(obs, actions[idx])
+                advantages = data.advantages[idx]
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+                if old_agent_log_prob is not None:
+                    log_ratio = evaluated.agent_log_prob - old_agent_log_prob[idx]  # (B, N)
+                    adv = advantages.unsqueeze(1)
+                else:
+                    log_ratio = evaluated.agent_log_prob.sum(-1) - data.old_log_prob[idx]  # (B,)
+                    adv = advantages
+                ratio = th.exp(log_ratio)
+                policy_loss = -th.min(adv * ratio, adv * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+                logs["pg"].append(policy_loss.item())
+                logs["clip"].append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+
+                values = evaluated.values
+                if clip_range_vf is not None:
+                    old_values = data.old_values[idx]
+                    values = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
+                value_loss = F.mse_loss(data.returns[idx], values)
+                logs["value"].append(value_loss.item())
+
+                entropy_loss = -evaluated.agent_entropy.mean()
+                logs["entropy"].append(entropy_loss.item())
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+
+                cdn = evaluated.comm.cdn
+                if cdn is not None:
+                    cd_loss = cdn.recon_loss + cdn.prior_kl
+                    logs["cd"].append(cd_loss.item())
+                    logs["recon"].append(cdn.recon_loss.item())
+                    logs["prior"].append(cdn.prior_kl.item())
+                    if use_cd:
+                        loss = loss + self.cd_coef * cd_loss
+                kept, degree = edge_statistics(evaluated.comm.edges, obs["comm"])
+                logs["kept"].append(kept)
+                logs["degree"].append(degree)
+
+                with th.no_grad():
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+
+                policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+                policy.optimizer.step()
+
+            self._n_updates += 1
+            if not continue_training:
+                break
+
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        record = self.logger.record
+        record("train/entropy_loss", np.mean(logs["entropy"]))
+        record("train/policy_gradient_loss", np.mean(logs["pg"]))
+        record("train/value_loss", np.mean(logs["value"]))
+        record("train/approx_kl", np.mean(approx_kl_divs))
+        record("train/clip_fraction", np.mean(logs["clip"]))
+        record("train/loss", loss.item())
+        record("train/explained_variance", explained_var)
+        if logs["cd"]:
+            record("train/cd_loss", np.mean(logs["cd"]))
+            record("train/cd_recon", np.mean(logs["recon"]))
+            record("train/cd_kl", np.mean(logs["prior"]))
+        record("comm/kept_edge_fraction", np.nanmean(logs["kept"]) if np.isfinite(logs["kept"]).any() else 0.0)
+        record("comm/mean_degree", np.mean(logs["degree"]))
+        record("train/n_updates", self._n_updates, exclude="tensorboard")
+        record("train/clip_range", clip_range)
+        if clip_range_vf is not None:
+            record("train/clip_range_vf", clip_range_vf)
+
+    @th.no_grad()
+    def _agent_log_probs(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+        """Per-agent log-probabilities of the rollout's actions under the (not yet updated) policy."""
+        chunks = []
+        for start in range(0, len(actions), self.batch_size):
+            obs = {key: value[start : start + self.batch_size] for key, value in observations.items()}
+            chunks.append(self.policy.evaluate_actions_detailed(obs, actions[start : start + self.batch_size]).agent_log_prob)
+        return th.cat(chunks)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: Any = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> MACDPPO:
+        """SB3's ``load``, plus: with ``env`` of another team size N, the model is set to the env's spaces.
+
+        The policy's weights do not depend on N, only on the per-agent observation width D; a model whose D
+        differs from the env's raises a ``ValueError`` that says so.
+        """
+        if env is not None:
+            data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
+            saved = data.get("observation_space") if data else None
+            env_space = env.observation_space
+            if isinstance(saved, spaces.Dict) and "obs" in saved.spaces and isinstance(env_space, spaces.Dict) and "obs" in env_space.spaces:
+                saved_d, env_d = saved["obs"].shape[-1], env_space["obs"].shape[-1]
+                if saved_d != env_d:
+                    raise ValueError(
+                        f"model expects per-agent observations of width {saved_d}, but the env gives {env_d}: "
+                        "train and run with the same scenario and observation slots (k_* arguments)"
+                    )
+                if saved["obs"].shape != env_space["obs"].shape:
+                    custom_objects = {
+                        **(custom_objects or {}),
+                        "observation_space": env_space,
+                        "action_space": env.action_space,
+                    }
+            if isinstance(path, io.BufferedIOBase):
+                path.seek(0)
+        return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+
+
+def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:
+    """Fraction of in-range candidate edges that are kept, and mean kept neighbours per agent (self excluded)."""
+    n = edges.shape[-1]
+    off_diagonal = 1.0 - th.eye(n, dtype=edges.dtype, device=edges.device)
+    kept = edges.detach() * off_diagonal
+    candidates = (comm * off_diagonal).sum()
+    fraction = ((kept * comm).sum() / candidates).item() if candidates > 0 else float("nan")
+    return fraction, (kept.sum() / (edges.shape[0] * n)).item()
+
