@@ -223,7 +223,9 @@ class MACDPolicy(ActorCriticPolicy):
         kwargs["features_extractor_kwargs"] = dict(
             comm=comm, hidden_dim=hidden_dim, cognition_dim=cognition_dim, n_heads=n_heads, n_hops=n_hops, tau=tau
         )
-        super().__init__(observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs)
+        super().__init__(
+            observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs
+        )
 
     def _build(self, lr_schedule: Schedule) -> None:
         self.action_dist = SharedCategoricalDistribution(self.action_space.nvec.tolist())
@@ -232,8 +234,12 @@ class MACDPolicy(ActorCriticPolicy):
         self.action_net = nn.Linear(hidden, int(self.action_space.nvec[0]))  # per agent, any N
         self.value_net = nn.Linear(hidden, 1)
         if self.ortho_init:
-            for module, gain in ((self.features_extractor, np.sqrt(2)), (self.mlp_extractor, np.sqrt(2)),
-                                 (self.action_net, 0.01), (self.value_net, 1.0)):
+            for module, gain in (
+                (self.features_extractor, np.sqrt(2)),
+                (self.mlp_extractor, np.sqrt(2)),
+                (self.action_net, 0.01),
+                (self.value_net, 1.0),
+            ):
                 module.apply(lambda m, g=gain: self.init_weights(m, gain=g))
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
 

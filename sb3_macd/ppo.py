@@ -39,7 +39,9 @@ class MACDPPO(PPO):
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "MACDPolicy": MACDPolicy}
 
-    def __init__(self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "agent", **kwargs: Any) -> None:
+    def __init__(
+        self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "agent", **kwargs: Any
+    ) -> None:
         if ratio_mode not in RATIO_MODES:
             raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")
         if cd_coef < 0:
@@ -65,7 +67,9 @@ class MACDPPO(PPO):
         total = len(actions)
         old_agent_log_prob = self._agent_log_probs(data.observations, actions) if self.ratio_mode == "agent" else None
 
-        logs: dict[str, list[float]] = {k: [] for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree")}
+        logs: dict[str, list[float]] = {
+            k: [] for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree")
+        }
         approx_kl_divs: list[float] = []
         continue_training = True
         loss = th.zeros(())
@@ -179,7 +183,12 @@ class MACDPPO(PPO):
             data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
             saved = data.get("observation_space") if data else None
             env_space = env.observation_space
-            if isinstance(saved, spaces.Dict) and "obs" in saved.spaces and isinstance(env_space, spaces.Dict) and "obs" in env_space.spaces:
+            if (
+                isinstance(saved, spaces.Dict)
+                and "obs" in saved.spaces
+                and isinstance(env_space, spaces.Dict)
+                and "obs" in env_space.spaces
+            ):
                 saved_d, env_d = saved["obs"].shape[-1], env_space["obs"].shape[-1]
                 if saved_d != env_d:
                     raise ValueError(
@@ -205,4 +214,3 @@ def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:
     candidates = (comm * off_diagonal).sum()
     fraction = ((kept * comm).sum() / candidates).item() if candidates > 0 else float("nan")
     return fraction, (kept.sum() / (edges.shape[0] * n)).item()
-

@@ -141,8 +141,10 @@ class JointAgentsEnv(gym.Env):
         stepped = [a for a in self.team if a in actions]
         reward = float(np.mean([rewards.get(a, 0.0) for a in stepped])) if stepped else 0.0
         team_left = not any(a in self.env.agents for a in self.team)
-        truncated = team_left and any(truncations.get(a, False) for a in stepped) and not any(
-            terminations.get(a, False) for a in stepped
+        truncated = (
+            team_left
+            and any(truncations.get(a, False) for a in stepped)
+            and not any(terminations.get(a, False) for a in stepped)
         )
         terminated = team_left and not truncated
         info = self._info(infos, stepped[0]) if stepped else {}

@@ -194,9 +194,7 @@ class Scenario:
         """Validate a batch of actions, shape ``(B, N)`` of integers in ``0..4``; no silent clipping."""
         arr = np.asarray(actions)
         if arr.shape != (self.n_envs, self.n_agents):
-            raise ValueError(
-                f"expected actions of shape ({self.n_envs}, {self.n_agents}) (n_envs, n_agents), got {arr.shape}"
-            )
+            raise ValueError(f"expected actions of shape ({self.n_envs}, {self.n_agents}) (n_envs, n_agents), got {arr.shape}")
         if not np.issubdtype(arr.dtype, np.integer):
             if not np.all(np.mod(arr, 1) == 0):
                 raise ValueError(f"actions must be integers in 0..{N_ACTIONS - 1}, got {arr}")
