@@ -7,6 +7,19 @@ import torch.nn.functional as F
 from torch import nn
 
 
+def aggregate(attention: th.Tensor, z: th.Tensor) -> th.Tensor:
+    """``out[b, i, h] = sum_j attention[b, i, j, h] * z[b, j, h]``, heads concatenated: ``(B, N, heads * d)``.
+
+    One ``bmm`` computes every (head, head') pairing and the wanted terms are its diagonal. That is
+    ``heads`` times the necessary flops, yet fwd+bwd ran 3-7x faster on a 2-core CPU than bmm over
+    ``B * heads`` tiny matrices or a broadcast product, at N = 6, 12 and 29.
+    """
+    bsz, n, heads, head_dim = z.shape
+    pairs = th.bmm(attention.transpose(2, 3).reshape(bsz, n * heads, n), z.reshape(bsz, n, heads * head_dim))
+    out = pairs.view(bsz, n, heads, heads, head_dim).diagonal(dim1=2, dim2=3)  # (B, N, d, heads)
+    return out.transpose(2, 3).reshape(bsz, n, heads * head_dim)
+
+
 class GraphAttentionHop(nn.Module):
     """One hop of multi-head graph attention restricted to the kept edges.
 
@@ -44,16 +57,17 @@ class GraphAttentionHop(nn.Module):
         """
         bsz, n, dim = h.shape
         z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
-        score_dst = (z * self.att_dst).sum(-1).transpose(1, 2)  # (B, heads, N): receiver i
-        score_src = (z * self.att_src).sum(-1).transpose(1, 2)  # (B, heads, N): sender j
-        e = F.leaky_relu(score_dst.unsqueeze(-1) + score_src.unsqueeze(-2), self.negative_slope)
-        m = mask.unsqueeze(1)
+        score_dst = (z * self.att_dst).sum(-1)  # (B, N, heads): receiver i
+        score_src = (z * self.att_src).sum(-1)  # (B, N, heads): sender j
+        # Scores laid out (B, i, j, heads): the fastest layout for the aggregation at small N.
+        e = F.leaky_relu(score_dst.unsqueeze(2) + score_src.unsqueeze(1), self.negative_slope)
+        m = mask.unsqueeze(-1)
         # Max over candidate edges only, for a stable exp; masked entries then contribute exactly 0.
-        e_max = e.masked_fill(m <= 0, float("-inf")).amax(-1, keepdim=True).detach()
+        e_max = e.masked_fill(m <= 0, float("-inf")).amax(2, keepdim=True).detach()
         weights = m * th.exp((e - e_max).masked_fill(m <= 0, 0.0))
-        attention = weights / weights.sum(-1, keepdim=True)
-        messages = th.einsum("bhij,bjhd->bihd", attention, z).reshape(bsz, n, dim)
-        return self.norm(h + F.elu(messages)), attention
+        attention = weights / weights.sum(2, keepdim=True)
+        out = self.norm(h + F.elu(aggregate(attention, z)))
+        return out, attention.permute(0, 3, 1, 2)
 
 
 class SoftCommunicationNetwork(nn.Module):
