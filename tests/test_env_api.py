@@ -53,7 +53,7 @@ def test_joint_wrapper_on_mpe2_simple_spread():
     sb3_check_env(env)
     obs, _ = env.reset(seed=0)
     np.testing.assert_array_equal(obs["comm"], 1 - np.eye(3))  # no communication_matrix(): everyone talks
-    for t in range(10):
+    for _t in range(10):
         obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
     assert truncated and not terminated  # max_cycles is a time limit
 
@@ -123,7 +123,7 @@ def test_vec_env_and_parallel_env_give_identical_trajectories(name, kwargs):
     single_obs = [env.reset(seed=seed + b)[0] for b, env in enumerate(singles)]
     rng = np.random.default_rng(0)
     names = singles[0].possible_agents
-    for t in range(40):  # crosses episode ends and auto-resets
+    for _t in range(40):  # crosses episode ends and auto-resets
         for b in range(n_envs):
             np.testing.assert_array_equal(vec_obs["obs"][b], np.stack([single_obs[b][a] for a in names]))
             np.testing.assert_array_equal(vec_obs["comm"][b], singles[b].communication_matrix())

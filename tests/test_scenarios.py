@@ -70,7 +70,7 @@ def test_time_limit_truncates_not_terminates():
     s = Navigation(n_agents=2, max_steps=3, seed=0)
     s.reset()
     place(s, [[-1, -1], [-1, -0.9], [1, 1], [0.9, 1]])
-    for t in range(3):
+    for _t in range(3):
         result = s.step(np.zeros((1, 2), dtype=int))
         assert not result.terminated[0]
     assert result.truncated[0] and result.infos[0]["success"] is False and result.infos[0]["steps"] == 3
