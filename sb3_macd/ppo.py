@@ -48,7 +48,29 @@ class MACDPPO(PPO):
             raise ValueError(f"cd_coef must be >= 0, got {cd_coef}")
         self.cd_coef = float(cd_coef)
         self.ratio_mode = ratio_mode
+        #: what the model was trained on ({"env", "env_kwargs", "method", "stage"}), saved with it; set by train.py
+        self.scenario_config: dict[str, Any] | None = None
         super().__init__(policy, env, **kwargs)
+
+    def set_env(self, env: Any, force_reset: bool = True) -> None:
+        """SB3's ``set_env``, also accepting another team size N or number of envs (same observation width D)."""
+        env = self._wrap_env(env, self.verbose)
+        if env.observation_space != self.observation_space or env.num_envs != self.n_envs:
+            check_same_observation_width(self.observation_space, env.observation_space)
+            self.observation_space, self.action_space = env.observation_space, env.action_space
+            self.policy.observation_space, self.policy.action_space = env.observation_space, env.action_space
+            self.n_envs = env.num_envs
+            self.rollout_buffer = self.rollout_buffer_class(
+                self.n_steps,
+                self.observation_space,
+                self.action_space,
+                device=self.device,
+                gamma=self.gamma,
+                gae_lambda=self.gae_lambda,
+                n_envs=self.n_envs,
+                **self.rollout_buffer_kwargs,
+            )
+        super().set_env(env, force_reset)
 
     def train(self) -> None:
         if not isinstance(self.policy, MACDPolicy):
@@ -181,29 +203,31 @@ class MACDPPO(PPO):
         """
         if env is not None:
             data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
-            saved = data.get("observation_space") if data else None
-            env_space = env.observation_space
-            if (
-                isinstance(saved, spaces.Dict)
-                and "obs" in saved.spaces
-                and isinstance(env_space, spaces.Dict)
-                and "obs" in env_space.spaces
-            ):
-                saved_d, env_d = saved["obs"].shape[-1], env_space["obs"].shape[-1]
-                if saved_d != env_d:
-                    raise ValueError(
-                        f"model expects per-agent observations of width {saved_d}, but the env gives {env_d}: "
-                        "train and run with the same scenario and observation slots (k_* arguments)"
-                    )
-                if saved["obs"].shape != env_space["obs"].shape:
-                    custom_objects = {
-                        **(custom_objects or {}),
-                        "observation_space": env_space,
-                        "action_space": env.action_space,
-                    }
+            saved = (data or {}).get("observation_space")
+            if saved is not None and saved != env.observation_space:
+                check_same_observation_width(saved, env.observation_space)
+                custom_objects = {
+                    **(custom_objects or {}),
+                    "observation_space": env.observation_space,
+                    "action_space": env.action_space,
+                }
             if isinstance(path, io.BufferedIOBase):
                 path.seek(0)
         return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+
+
+def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> None:
+    """A model runs at another team size N only with the same per-agent observation width D."""
+    if not (
+        isinstance(saved, spaces.Dict) and isinstance(given, spaces.Dict) and "obs" in saved.spaces and "obs" in given.spaces
+    ):
+        raise ValueError(f"expected joint Dict(obs, comm) observation spaces, got {saved} and {given}")
+    saved_d, given_d = saved["obs"].shape[-1], given["obs"].shape[-1]
+    if saved_d != given_d:
+        raise ValueError(
+            f"model expects per-agent observations of width {saved_d}, but the env gives {given_d}: "
+            "use the scenario and observation slots (k_* arguments) the model was trained with"
+        )
 
 
 def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:

@@ -1,0 +1,238 @@
+"""Command lines behind ``train.py`` and ``evaluate.py``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+from typing import Any
+
+from sb3_macd.evaluation import EVAL_SEED, results_table, run_episodes
+
+TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """Errors as one line, ``prog: error: message (see --help)``, exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _add_team_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--n-agents", type=int, help="navigation team size N")
+    parser.add_argument("--n-predators", type=int, help="predator-prey: number of learned predators")
+    parser.add_argument("--n-preys", type=int, help="predator-prey: number of scripted preys")
+
+
+def _team_overrides(args: argparse.Namespace, env: str) -> dict[str, int]:
+    allowed = {"navigation": {"n_agents"}, "predator_prey": {"n_predators", "n_preys"}}[env]
+    overrides = {key: getattr(args, key) for key in TEAM_FLAGS if getattr(args, key) is not None}
+    wrong = sorted(set(overrides) - allowed)
+    if wrong:
+        raise ValueError(f"{', '.join(TEAM_FLAGS[k] for k in wrong)} does not apply to {env}")
+    return overrides
+
+
+def _set_threads(threads: int | None) -> None:
+    import torch as th
+
+    th.set_num_threads(threads or min(2, os.cpu_count() or 1))
+
+
+# -- train.py ---------------------------------------------------------------------------------------
+
+
+def train_parser() -> argparse.ArgumentParser:
+    p = OneLineErrorParser(
+        prog="train.py",
+        description="Train MACD-RL (or a baseline) with MACDPPO. With no argument: MACD-RL on cooperative "
+        "navigation, N=6, from sb3_macd/configs/navigation_macd.yaml.",
+    )
+    p.add_argument("--env", choices=["navigation", "predator_prey"], help="scenario (default: the config's, or navigation)")
+    _add_team_flags(p)
+    p.add_argument(
+        "--method", choices=["macd", "transfer", "full", "none"], help="macd = MACD-RL, transfer = TRANSFER baseline"
+    )
+    p.add_argument("--timesteps", type=float, help="total environment steps (team steps)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--n-envs", type=int, help="teams stepped together")
+    p.add_argument("--config", help="YAML config (default: sb3_macd/configs/<env>_<method>.yaml)")
+    p.add_argument("--out", help="run folder (default: runs/<env>_<team>_<method>_s<seed>)")
+    p.add_argument("--resume", help="checkpoint to continue (timesteps, optimizer, schedules, curriculum stage)")
+    p.add_argument("--init-from", help="model to warm-start from (any team size)")
+    p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
+    p.add_argument("--threads", type=int, help="torch threads (default: min(2, cores))")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
+    from sb3_macd.training import load_config
+
+    if args.resume and not args.config:
+        run_config = pathlib.Path(args.resume).resolve().parent
+        candidates = [run_config / "config.yaml", run_config.parent / "config.yaml"]
+        found = next((c for c in candidates if c.is_file()), None)
+        args.config = str(found) if found else None
+    config = load_config(args.config, env=args.env or "navigation", method=args.method or "macd")
+    if args.config and args.env and args.env != config["env"]:
+        raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
+    if args.method:
+        config["method"] = args.method
+    config["env_kwargs"].update(_team_overrides(args, config["env"]))
+    for flag, key, cast in (("timesteps", "total_timesteps", int), ("seed", "seed", int), ("n_envs", "n_envs", int)):
+        if getattr(args, flag) is not None:
+            config[key] = cast(getattr(args, flag))
+    if args.curriculum:
+        try:
+            config["curriculum"] = [int(n) for n in args.curriculum.split(",")]
+        except ValueError:
+            raise ValueError(
+                f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
+            ) from None
+    if args.threads:
+        config["torch_threads"] = args.threads
+    return config
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    from sb3_macd.training import TrainingInterrupted, run_name, train, validate_config
+
+    parser = train_parser()
+    args = parser.parse_args(argv)
+    try:
+        config = validate_config(resolve_train_config(args))
+        for path in (args.resume, args.init_from):
+            if path and not pathlib.Path(path).is_file():
+                raise FileNotFoundError(f"no such model file: {path}")
+        run_dir = pathlib.Path(args.out or pathlib.Path("runs") / run_name(config))
+        what = f"{config['method']} on {config['env']} {config['env_kwargs']}"
+        print(f"training {what} for {config['total_timesteps']} steps -> {run_dir}")
+        final = train(config, run_dir, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
+    except TrainingInterrupted as stop:
+        print(f"resume with: python train.py --resume {stop.checkpoint}")
+        return 130
+    except (ValueError, FileNotFoundError) as error:
+        parser.error(str(error))
+    print(f"saved {final} (best by evaluation success: {final.parent / 'best_model.zip'})")
+    print(f"evaluate with: python evaluate.py {final}")
+    return 0
+
+
+# -- evaluate.py ------------------------------------------------------------------------------------
+
+
+EVALUATE_HELP = """\
+Columns (per model, over --episodes episodes on seeds that training never uses, acting deterministically):
+  success  percentage of episodes that succeeded: navigation, every agent within 0.1 of its optimally
+           matched landmark; predator-prey, every prey captured
+  steps    episode length: steps until success, or the time limit
+  reward   the team's mean per-agent reward per step, averaged over the episode's steps
+  mean/std over episodes; t-test: Welch's two-tailed t-test at 5% of each model against --baseline,
+  '+' significantly better, '=' no significant difference, '-' significantly worse
+  (in the order success/steps/reward).
+"""
+
+
+def evaluate_parser() -> argparse.ArgumentParser:
+    p = OneLineErrorParser(
+        prog="evaluate.py",
+        description="Evaluate MACD-RL models: the success / steps / reward table of the paper.",
+        epilog=EVALUATE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("models", nargs="+", help="model zips (saved by train.py or MACDPPO.save)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--baseline", help="model zip to compare against with the t-test (may be one of the models)")
+    p.add_argument(
+        "--env", choices=["navigation", "predator_prey"], help="scenario (default: the one the model was trained on)"
+    )
+    _add_team_flags(p)
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode k runs on seed SEED + k (default {EVAL_SEED})")
+    p.add_argument("--stochastic", action="store_true", help="sample actions and edges instead of acting deterministically")
+    p.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
+    p.add_argument("--out", help="also write the table (or, with --format json, the per-episode results) to this file")
+    p.add_argument("--render", metavar="FILE.gif", help="record one episode of the first model, kept edges in orange")
+    p.add_argument("--attention", metavar="FILE.png", help="plot one agent's attention over its neighbours (paper Fig. 5)")
+    p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
+    p.add_argument("--threads", type=int)
+    return p
+
+
+def model_label(path: str) -> str:
+    p = pathlib.Path(path)
+    return f"{p.parent.name}/{p.stem}" if p.stem in ("model", "best_model") else p.stem
+
+
+def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, dict[str, Any]]:
+    """Load a model and work out the scenario to run it on (its own, with the command line's overrides)."""
+    from sb3_macd.envs.vec import make_vec_env
+    from sb3_macd.ppo import MACDPPO
+    from sb3_macd.training import load_scenario_config
+
+    if not pathlib.Path(path).is_file():
+        raise FileNotFoundError(f"no such model file: {path}")
+    try:
+        trained = load_scenario_config(path) or {}
+    except Exception as error:  # a file that is not an SB3 zip
+        raise ValueError(f"{path} is not an SB3 model zip ({error})") from None
+    env_name = trained.get("env") or args.env
+    if env_name is None:
+        raise ValueError(f"{path} does not record its scenario: pass --env")
+    if args.env and trained.get("env") and args.env != trained["env"]:
+        raise ValueError(f"{path} was trained on {trained['env']}, not {args.env}")
+    env_kwargs = dict(trained.get("env_kwargs", {}))
+    env_kwargs.update(_team_overrides(args, env_name))
+    env = make_vec_env(env_name, 1, **env_kwargs)
+    model = MACDPPO.load(path, env=env, device="cpu")
+    return model, env_name, env_kwargs
+
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    parser = evaluate_parser()
+    args = parser.parse_args(argv)
+    _set_threads(args.threads)
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        paths = list(args.models)
+        if args.baseline and args.baseline not in paths:
+            paths.append(args.baseline)
+        results, loaded = {}, {}
+        for path in paths:
+            model, env_name, env_kwargs = load_for_evaluation(path, args)
+            loaded[path] = (model, env_name, env_kwargs)
+            result = run_episodes(
+                model,
+                env_name,
+                env_kwargs,
+                args.episodes,
+                seed=args.seed,
+                deterministic=not args.stochastic,
+                name=model_label(path),
+            )
+            result.extra = {"model": path, "env": env_name, "env_kwargs": env_kwargs, "seed": args.seed}
+            results[path] = result
+    except (ValueError, FileNotFoundError) as error:
+        parser.error(str(error))
+    rows = [results[p] for p in paths]
+    baseline = results[args.baseline] if args.baseline else None
+    table = results_table(rows, baseline, fmt=args.format)
+    print(table)
+    if args.out:
+        text = json.dumps([r.to_json() for r in rows], indent=1) if args.format == "json" else table + "\n"
+        pathlib.Path(args.out).write_text(text)
+    first = paths[0]
+    if args.render or args.attention:
+        from sb3_macd.visualize import attention_plot, record_episode
+
+        model, env_name, env_kwargs = loaded[first]
+        if args.render:
+            record_episode(model, env_name, env_kwargs, args.render, seed=args.seed)
+            print(f"wrote {args.render}")
+        if args.attention:
+            attention_plot(model, env_name, env_kwargs, args.attention, agent=args.agent, seed=args.seed)
+            print(f"wrote {args.attention}")
+    return 0

@@ -1,0 +1,33 @@
+# Cooperative navigation, N = 6, method "none" (train.py --env navigation --method none).
+# rl-zoo3 style: every key here overrides sb3_macd.training.DEFAULTS; flags of train.py override this file.
+env: navigation
+env_kwargs:
+  n_agents: 6
+method: none
+seed: 0
+n_envs: 32
+total_timesteps: 3000000
+policy_kwargs:
+  hidden_dim: 64
+  cognition_dim: 16
+  n_heads: 4
+  n_hops: 2
+  tau: 1.0
+algo_kwargs:
+  n_steps: 128
+  batch_size: 2048
+  n_epochs: 4
+  learning_rate: 3.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  cd_coef: 0.05
+  ratio_mode: agent
+eval_freq: 100000
+eval_episodes: 50
+checkpoint_freq: 250000
+curriculum_threshold: 0.9
+torch_threads: 2

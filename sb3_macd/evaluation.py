@@ -1,0 +1,146 @@
+"""Evaluation as in the paper (IV-B) and TRANSFER: episodes on unseen seeds, success / steps / reward tables, t-tests.
+
+Per episode, acting deterministically:
+
+- **success**: the scenario's success (navigation: every agent within 0.1 of its matched landmark;
+  predator-prey: every prey captured), 1 or 0;
+- **steps**: episode length, i.e. steps until success, or the time limit;
+- **reward**: the team's mean per-agent reward per step, averaged over the episode's steps.
+
+A row reports mean and standard deviation over episodes. Episode ``k`` of an evaluation runs on seed
+``EVAL_SEED + k``; training seeds env ``i`` with ``seed + i`` for small seeds, so the two never meet.
+Methods are compared with Welch's two-tailed t-test at 5%: ``+`` significantly better than the baseline,
+``-`` significantly worse, ``=`` no significant difference.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from sb3_macd.envs.vec import make_vec_env
+
+EVAL_SEED = 1_000_000
+METRICS = ("success", "steps", "reward")
+# Which direction is better, for the t-test marks.
+HIGHER_IS_BETTER = {"success": True, "steps": False, "reward": True}
+_MAX_BATCH = 100
+
+
+@dataclass
+class EpisodeResults:
+    """Per-episode metrics of one model on one scenario."""
+
+    name: str
+    success: np.ndarray
+    steps: np.ndarray
+    reward: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, float]:
+        """Mean and (population) standard deviation of every metric; success as a percentage."""
+        out: dict[str, float] = {"episodes": len(self.success)}
+        for metric in METRICS:
+            values = getattr(self, metric).astype(float) * (100.0 if metric == "success" else 1.0)
+            out[f"{metric}_mean"] = float(values.mean())
+            out[f"{metric}_std"] = float(values.std())
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            **self.extra,
+            "summary": self.summary(),
+            "episodes": {m: getattr(self, m).tolist() for m in METRICS},
+        }
+
+
+def run_episodes(
+    model: Any,
+    env_name: str,
+    env_kwargs: dict[str, Any] | None = None,
+    episodes: int = 100,
+    seed: int = EVAL_SEED,
+    deterministic: bool = True,
+    name: str = "model",
+) -> EpisodeResults:
+    """Run ``episodes`` episodes of ``model`` (anything with SB3's ``predict``) on seeds ``seed + k``.
+
+    Episodes run side by side in one batched VecEnv (up to 100 at a time); each env's first episode counts.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    env_kwargs = dict(env_kwargs or {})
+    success, steps, reward = [], [], []
+    for start in range(0, episodes, _MAX_BATCH):
+        n = min(_MAX_BATCH, episodes - start)
+        env = make_vec_env(env_name, n, seed=seed + start, **env_kwargs)
+        obs = env.reset()
+        finished: dict[int, dict] = {}
+        while len(finished) < n:
+            actions, _ = model.predict(obs, deterministic=deterministic)
+            obs, _, dones, infos = env.step(actions)
+            for b in np.flatnonzero(dones):
+                finished.setdefault(int(b), infos[b])
+        for b in range(n):
+            success.append(finished[b]["success"])
+            steps.append(finished[b]["steps"])
+            reward.append(finished[b]["mean_reward"])
+    return EpisodeResults(name, np.array(success, dtype=bool), np.array(steps), np.array(reward))
+
+
+def welch_mark(sample: np.ndarray, baseline: np.ndarray, higher_is_better: bool, alpha: float = 0.05) -> str:
+    """``+``/``=``/``-``: is ``sample`` significantly better / not different / worse than ``baseline``?"""
+    sample, baseline = np.asarray(sample, dtype=float), np.asarray(baseline, dtype=float)
+    if np.array_equal(sample, baseline) or (sample.std() == 0 and baseline.std() == 0 and sample.mean() == baseline.mean()):
+        return "="
+    if sample.std() == 0 and baseline.std() == 0:  # constant but different: the difference is certain
+        p_value = 0.0
+    else:
+        p_value = stats.ttest_ind(sample, baseline, equal_var=False).pvalue
+    if not p_value < alpha:
+        return "="
+    better = sample.mean() > baseline.mean()
+    return "+" if better == higher_is_better else "-"
+
+
+def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None = None, fmt: str = "markdown") -> str:
+    """The paper's table: one row per model, mean and std of success (%), steps and reward, t-test marks."""
+    header = ["model", "episodes"]
+    for metric in METRICS:
+        header += [f"{metric} mean", f"{metric} std"]
+    if baseline is not None:
+        header += [f"t-test vs {baseline.name} ({'/'.join(METRICS)})"]
+    rows = []
+    for result in results:
+        s = result.summary()
+        row: list[Any] = [result.name, int(s["episodes"])]
+        for metric in METRICS:
+            row += [round(s[f"{metric}_mean"], 3), round(s[f"{metric}_std"], 3)]
+        if baseline is not None:
+            row.append(
+                " ".join(
+                    "base" if result is baseline else welch_mark(getattr(result, m), getattr(baseline, m), HIGHER_IS_BETTER[m])
+                    for m in METRICS
+                )
+            )
+        rows.append(row)
+    if fmt == "json":
+        return json.dumps([dict(zip(header, row)) for row in rows], indent=2)
+    if fmt == "csv":
+        buffer = io.StringIO()
+        writer = csv.writer(buffer)
+        writer.writerow(header)
+        writer.writerows(rows)
+        return buffer.getvalue()
+    if fmt != "markdown":
+        raise ValueError(f"format must be markdown, csv or json, got {fmt!r}")
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)

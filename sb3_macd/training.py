@@ -1,0 +1,342 @@
+"""Training runs: configs, run folders, evaluation during training, checkpoints, resume, warm start, curriculum.
+
+A run folder holds::
+
+    config.yaml          the resolved configuration (what produced this run)
+    model.zip            the final model
+    best_model.zip       the model with the best evaluation success so far (ties: fewer steps)
+    checkpoints/         periodic checkpoints ckpt_<timesteps>.zip (and interrupted_<timesteps>.zip on Ctrl-C)
+    evaluations.jsonl    one line per evaluation during training
+    tb/                  TensorBoard logs
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import io
+import json
+import os
+import pathlib
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_macd.envs import scenario_class
+from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.evaluation import run_episodes
+from sb3_macd.ppo import MACDPPO
+
+CONFIG_DIR = pathlib.Path(__file__).parent / "configs"
+METHODS = {"macd": "cdn", "transfer": "range", "full": "full", "none": "none"}
+#: The team-size argument of each scenario (what --n-agents, --curriculum and cross-N loading change).
+TEAM_SIZE_KEY = {"navigation": "n_agents", "predator_prey": "n_predators"}
+#: Evaluation during training uses its own seed block, apart from training seeds and final evaluation.
+VALIDATION_SEED = 500_000
+
+DEFAULTS: dict[str, Any] = {
+    "env": "navigation",
+    "env_kwargs": {},
+    "method": "macd",
+    "seed": 0,
+    "n_envs": 32,
+    "total_timesteps": 1_000_000,
+    "policy_kwargs": {},
+    "algo_kwargs": {},
+    "eval_freq": 100_000,
+    "eval_episodes": 50,
+    "checkpoint_freq": 250_000,
+    "curriculum": None,
+    "curriculum_threshold": 0.9,
+    "torch_threads": 2,
+}
+
+
+def default_config_path(env: str, method: str) -> pathlib.Path:
+    return CONFIG_DIR / f"{env}_{method}.yaml"
+
+
+def load_config(path: str | os.PathLike | None = None, env: str = "navigation", method: str = "macd") -> dict[str, Any]:
+    """Read a YAML config (the shipped ``configs/<env>_<method>.yaml`` when ``path`` is None) over the defaults."""
+    path = pathlib.Path(path) if path is not None else default_config_path(env, method)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file {path} not found")
+    with open(path) as f:
+        loaded = yaml.safe_load(f) or {}
+    if not isinstance(loaded, dict):
+        raise ValueError(f"{path}: expected a mapping of settings, got {type(loaded).__name__}")
+    unknown = sorted(set(loaded) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(f"{path}: unknown settings {unknown}; known: {sorted(DEFAULTS)}")
+    config = copy.deepcopy(DEFAULTS)
+    config.update(loaded)
+    return validate_config(config)
+
+
+def validate_config(config: dict[str, Any]) -> dict[str, Any]:
+    """Check names early, with errors that say what is expected."""
+    scenario_class(config["env"])  # raises for an unknown scenario
+    if config["method"] not in METHODS:
+        raise ValueError(f"unknown method {config['method']!r}; expected one of {sorted(METHODS)}")
+    for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
+        if int(config[key]) < 1:
+            raise ValueError(f"{key} must be >= 1, got {config[key]}")
+    if config["curriculum"] is not None:
+        sizes = [int(n) for n in config["curriculum"]]
+        if not sizes or min(sizes) < 1:
+            raise ValueError(f"curriculum must list team sizes >= 1, got {config['curriculum']}")
+        config["curriculum"] = sizes
+    return config
+
+
+def parse_schedule(value: Any) -> Any:
+    """rl-zoo3 style ``"lin_3e-4"``: linear decay from 3e-4 to 0 over training; numbers pass through."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        start = float(value[4:])
+        return lambda progress_remaining: progress_remaining * start
+    return value
+
+
+def _default_kwarg(env: str, key: str) -> Any:
+    return inspect.signature(scenario_class(env).__init__).parameters[key].default
+
+
+def team_size(config: dict[str, Any]) -> int:
+    key = TEAM_SIZE_KEY[config["env"]]
+    return int(config["env_kwargs"].get(key, _default_kwarg(config["env"], key)))
+
+
+def run_name(config: dict[str, Any]) -> str:
+    kw = config["env_kwargs"]
+    if config["env"] == "predator_prey":
+        team = f"{kw.get('n_predators', _default_kwarg('predator_prey', 'n_predators'))}v"
+        team += str(kw.get("n_preys", _default_kwarg("predator_prey", "n_preys")))
+    else:
+        team = f"n{team_size(config)}"
+    return f"{config['env']}_{team}_{config['method']}_s{config['seed']}"
+
+
+def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
+    """Save ``model`` so that ``path`` is either the old file or the complete new one, never half written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    model.save(buffer)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(buffer.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+class TrainingMonitor(BaseCallback):
+    """Evaluation, best model, checkpoints, progress bar with the live success rate, and curriculum stop.
+
+    :param run_dir: the run folder
+    :param config: resolved config (scenario and evaluation settings)
+    :param env_kwargs: scenario kwargs of the current stage
+    :param stop_at_success: end ``learn()`` once evaluation success reaches this (curriculum), or None
+    :param progress: show a progress bar
+    """
+
+    def __init__(
+        self,
+        run_dir: pathlib.Path,
+        config: dict[str, Any],
+        env_kwargs: dict[str, Any],
+        stop_at_success: float | None = None,
+        progress: bool = True,
+    ) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+        self.config = config
+        self.env_kwargs = env_kwargs
+        self.stop_at_success = stop_at_success
+        self.progress = progress
+        self.recent_success: deque[float] = deque(maxlen=200)
+        self.recent_steps: deque[float] = deque(maxlen=200)
+        self.best = _read_best(run_dir)
+        self.last_eval: dict[str, float] | None = None
+        self.reached_threshold = False
+        self._next_eval = self._next_ckpt = 0
+        self._bar = None
+        self._t0 = time.time()
+
+    def _on_training_start(self) -> None:
+        n = self.model.num_timesteps
+        self._next_eval = (n // self.config["eval_freq"] + 1) * self.config["eval_freq"]
+        self._next_ckpt = (n // self.config["checkpoint_freq"] + 1) * self.config["checkpoint_freq"]
+        if self.progress:
+            from tqdm.auto import tqdm
+
+            total = self.locals.get("total_timesteps", self.config["total_timesteps"])
+            self._bar = tqdm(total=total, initial=n, unit="step", dynamic_ncols=True, mininterval=1.0)
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            if "success" in info:
+                self.recent_success.append(float(info["success"]))
+                self.recent_steps.append(float(info["steps"]))
+        n = self.model.num_timesteps
+        if self._bar is not None:
+            self._bar.update(n - self._bar.n)
+            postfix = {"succ": f"{np.mean(self.recent_success):.2f}" if self.recent_success else "-"}
+            if self.recent_steps:
+                postfix["steps"] = f"{np.mean(self.recent_steps):.1f}"
+            if self.last_eval:
+                postfix["eval"] = f"{self.last_eval['success']:.2f}"
+            self._bar.set_postfix(postfix, refresh=False)
+        if n >= self._next_ckpt:
+            self._next_ckpt += self.config["checkpoint_freq"]
+            atomic_save(self.model, self.run_dir / "checkpoints" / f"ckpt_{n}.zip")
+        if n >= self._next_eval:
+            self._next_eval += self.config["eval_freq"]
+            return self.evaluate()
+        return True
+
+    def evaluate(self) -> bool:
+        result = run_episodes(
+            self.model, self.config["env"], self.env_kwargs, self.config["eval_episodes"], seed=VALIDATION_SEED
+        )
+        summary = {
+            "timesteps": int(self.model.num_timesteps),
+            "wall_time": round(time.time() - self._t0, 1),
+            "team_size": int(self.env_kwargs.get(TEAM_SIZE_KEY[self.config["env"]], 0)),
+            "success": float(result.success.mean()),
+            "steps": float(result.steps.mean()),
+            "reward": float(result.reward.mean()),
+            "train_success": float(np.mean(self.recent_success)) if self.recent_success else None,
+        }
+        self.last_eval = summary
+        for key in ("success", "steps", "reward"):
+            self.logger.record(f"eval/{key}", summary[key])
+        with open(self.run_dir / "evaluations.jsonl", "a") as f:
+            f.write(json.dumps(summary) + "\n")
+        key = (summary["team_size"], summary["success"], -summary["steps"])
+        if self.best is None or key >= tuple(self.best["key"]):
+            self.best = {"key": list(key), **summary}
+            atomic_save(self.model, self.run_dir / "best_model.zip")
+            (self.run_dir / "best_model.json").write_text(json.dumps(self.best, indent=1))
+        if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
+            self.reached_threshold = True
+            return False
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _read_best(run_dir: pathlib.Path) -> dict[str, Any] | None:
+    path = run_dir / "best_model.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path) -> MACDPPO:
+    algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
+    policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
+    return MACDPPO(
+        "MACDPolicy",
+        env,
+        policy_kwargs=policy_kwargs,
+        seed=config["seed"],
+        tensorboard_log=str(run_dir / "tb"),
+        verbose=0,
+        **algo_kwargs,
+    )
+
+
+def stage_kwargs(config: dict[str, Any], size: int | None) -> dict[str, Any]:
+    kwargs = dict(config["env_kwargs"])
+    if size is not None:
+        kwargs[TEAM_SIZE_KEY[config["env"]]] = size
+    return kwargs
+
+
+def train(
+    config: dict[str, Any],
+    run_dir: str | os.PathLike,
+    resume: str | os.PathLike | None = None,
+    init_from: str | os.PathLike | None = None,
+    progress: bool = True,
+) -> pathlib.Path:
+    """Train as ``config`` says into ``run_dir``; return the path of the final model.
+
+    With a curriculum, each stage trains at its team size until evaluation success reaches
+    ``curriculum_threshold``, then the next stage starts from the same weights; the last stage runs to
+    ``total_timesteps``. Ctrl-C saves ``checkpoints/interrupted_<timesteps>.zip`` and raises
+    :class:`TrainingInterrupted`.
+
+    :param resume: a checkpoint to continue: timestep count, optimizer state, schedules and curriculum stage
+    :param init_from: a model (any team size, same observation width) whose weights start this run
+    """
+    import torch as th
+
+    config = validate_config(copy.deepcopy(config))
+    th.set_num_threads(int(config["torch_threads"]))
+    run_dir = pathlib.Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with open(run_dir / "config.yaml", "w") as f:
+        yaml.safe_dump(config, f, sort_keys=False)
+
+    sizes: list[int | None] = list(config["curriculum"]) if config["curriculum"] else [None]
+    model: MACDPPO | None = None
+    stage = 0
+    if resume is not None:
+        stage = int((load_scenario_config(resume) or {}).get("stage", 0))
+        stage = min(stage, len(sizes) - 1)
+
+    def stage_env(index: int):
+        return make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
+
+    for index in range(stage, len(sizes)):
+        env = stage_env(index)
+        if model is None and resume is not None:
+            model = MACDPPO.load(resume, env=env, tensorboard_log=str(run_dir / "tb"))
+        elif model is None:
+            model = build_model(config, env, run_dir)
+            if init_from is not None:
+                model.policy.load_state_dict(MACDPPO.load(init_from, env=env, device="cpu").policy.state_dict())
+        else:
+            model.set_env(env)
+        kwargs = stage_kwargs(config, sizes[index])
+        model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
+        remaining = int(config["total_timesteps"]) - model.num_timesteps
+        if remaining <= 0:
+            break
+        last_stage = index == len(sizes) - 1
+        monitor = TrainingMonitor(
+            run_dir, config, kwargs, stop_at_success=None if last_stage else config["curriculum_threshold"], progress=progress
+        )
+        try:
+            model.learn(remaining, callback=monitor, reset_num_timesteps=False, tb_log_name="run")
+        except KeyboardInterrupt:
+            path = atomic_save(model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip")
+            print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
+            raise TrainingInterrupted(path) from None
+        if not last_stage and not monitor.reached_threshold:
+            print(f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
+            break
+    assert model is not None
+    return atomic_save(model, run_dir / "model.zip")
+
+
+def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The scenario a saved model was trained on (``{"env", "env_kwargs", "method", "stage"}``), if recorded."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
+    return (data or {}).get("scenario_config")
+
+
+class TrainingInterrupted(Exception):
+    """Raised by :func:`train` after a Ctrl-C, once the checkpoint is safely on disk."""
+
+    def __init__(self, checkpoint: pathlib.Path) -> None:
+        super().__init__(f"training interrupted; checkpoint at {checkpoint}")
+        self.checkpoint = checkpoint
