@@ -279,8 +279,9 @@ class MACDPolicy(ActorCriticPolicy):
     def get_distribution(self, obs: PyTorchObs) -> SharedCategoricalDistribution:
         return self._run(obs, deterministic=False)[0]
 
-    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
-        return self._run(obs, deterministic=False)[1]
+    def predict_values(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Values; ``deterministic`` also uses the posterior mean cognition and the argmax edges."""
+        return self._run(obs, deterministic=deterministic)[1]
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._run(observation, deterministic)[0].get_actions(deterministic=deterministic)
