@@ -18,6 +18,7 @@ import io
 import json
 import os
 import pathlib
+import pickle
 import time
 from collections import deque
 from typing import Any
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
@@ -52,6 +54,10 @@ DEFAULTS: dict[str, Any] = {
     "checkpoint_freq": 250_000,
     "curriculum": None,
     "curriculum_threshold": 0.9,
+    # Train on rewards divided by a running std of the discounted return (SB3's VecNormalize, no obs
+    # normalisation). The value targets then stay O(1), so the value loss does not swamp the shared
+    # network's gradient under max_grad_norm. Evaluation always reports raw rewards.
+    "normalize_reward": True,
     "torch_threads": 2,
 }
 
@@ -120,17 +126,31 @@ def run_name(config: dict[str, Any]) -> str:
     return f"{config['env']}_{team}_{config['method']}_s{config['seed']}"
 
 
-def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
-    """Save ``model`` so that ``path`` is either the old file or the complete new one, never half written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    model.save(buffer)
+def _atomic_write(path: pathlib.Path, payload: bytes) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        f.write(buffer.getvalue())
+        f.write(payload)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def normalizer_path(model_path: str | os.PathLike) -> pathlib.Path:
+    """Where the reward normaliser's statistics of a saved model live: ``<model>.vecnormalize.pkl``."""
+    path = pathlib.Path(model_path)
+    return path.with_name(path.stem + ".vecnormalize.pkl")
+
+
+def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
+    """Save ``model`` (and its VecNormalize statistics, if any) so that ``path`` is either the old file or the
+    complete new one, never half written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    model.save(buffer)
+    _atomic_write(path, buffer.getvalue())
+    normalizer = model.get_vec_normalize_env()
+    if normalizer is not None:
+        _atomic_write(normalizer_path(path), pickle.dumps(normalizer.ret_rms))
     return path
 
 
@@ -291,11 +311,22 @@ def train(
         stage = int((load_scenario_config(resume) or {}).get("stage", 0))
         stage = min(stage, len(sizes) - 1)
 
-    def stage_env(index: int):
-        return make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
+    def stage_env(index: int, reward_stats: Any = None):
+        env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
+        if not config["normalize_reward"]:
+            return env
+        gamma = float(config["algo_kwargs"].get("gamma", 0.99))
+        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=gamma)
+        if reward_stats is not None:
+            env.ret_rms = reward_stats
+        return env
 
+    reward_stats = None
+    if resume is not None and normalizer_path(resume).is_file():
+        reward_stats = pickle.loads(normalizer_path(resume).read_bytes())
     for index in range(stage, len(sizes)):
-        env = stage_env(index)
+        previous = model.get_vec_normalize_env() if model is not None else None
+        env = stage_env(index, previous.ret_rms if previous is not None else reward_stats)
         if model is None and resume is not None:
             model = MACDPPO.load(resume, env=env, tensorboard_log=str(run_dir / "tb"))
         elif model is None:

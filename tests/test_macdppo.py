@@ -42,9 +42,19 @@ def test_training_logs_the_cdn_and_communication_keys(tmp_path):
     model.learn(128)
     with open(tmp_path / "progress.csv") as f:
         header = next(csv.reader(f))
-    for key in ("train/cd_loss", "train/cd_recon", "train/cd_kl", "comm/kept_edge_fraction", "comm/mean_degree",
-                "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss", "train/approx_kl",
-                "train/clip_fraction", "train/explained_variance"):
+    for key in (
+        "train/cd_loss",
+        "train/cd_recon",
+        "train/cd_kl",
+        "comm/kept_edge_fraction",
+        "comm/mean_degree",
+        "train/policy_gradient_loss",
+        "train/value_loss",
+        "train/entropy_loss",
+        "train/approx_kl",
+        "train/clip_fraction",
+        "train/explained_variance",
+    ):
         assert key in header, key
 
 
@@ -112,8 +122,17 @@ def test_set_env_to_another_team_size():
 @pytest.mark.parametrize("name, kwargs", [("navigation", dict(n_agents=4)), ("predator_prey", dict(n_predators=3, n_preys=1))])
 def test_short_learn_decreases_the_vae_loss(name, kwargs):
     env = make_vec_env(name, 8, seed=0, **kwargs)
-    model = MACDPPO("MACDPolicy", env, n_steps=32, batch_size=256, n_epochs=4, seed=0, cd_coef=1.0,
-                    learning_rate=1e-3, policy_kwargs=dict(hidden_dim=32, cognition_dim=8))
+    model = MACDPPO(
+        "MACDPolicy",
+        env,
+        n_steps=32,
+        batch_size=256,
+        n_epochs=4,
+        seed=0,
+        cd_coef=1.0,
+        learning_rate=1e-3,
+        policy_kwargs=dict(hidden_dim=32, cognition_dim=8),
+    )
     obs = model.policy.obs_to_tensor(env.reset())[0]
 
     def vae_loss():

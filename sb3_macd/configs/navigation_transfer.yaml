@@ -30,4 +30,5 @@ eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
 curriculum_threshold: 0.9
+normalize_reward: true
 torch_threads: 2

@@ -1,0 +1,187 @@
+"""train.py and evaluate.py end to end, with tiny budgets."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_macd import MACDPPO, joint_agents_v0, parallel_env
+from sb3_macd.cli import evaluate_main, train_main
+from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, welch_mark
+from sb3_macd.training import TrainingMonitor, load_scenario_config
+
+TINY = {
+    "env": "navigation",
+    "env_kwargs": {"n_agents": 3, "max_steps": 20},
+    "method": "macd",
+    "n_envs": 4,
+    "total_timesteps": 256,
+    "policy_kwargs": {"hidden_dim": 16, "cognition_dim": 4, "n_heads": 2, "n_hops": 1},
+    "algo_kwargs": {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "learning_rate": "lin_1e-3"},
+    "eval_freq": 64,
+    "eval_episodes": 3,
+    "checkpoint_freq": 128,
+    "torch_threads": 1,
+}
+
+
+@pytest.fixture
+def tiny_config(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(TINY))
+    return path
+
+
+def train_tiny(config, out, *extra):
+    return train_main(["--config", str(config), "--out", str(out), "--no-progress", *extra])
+
+
+def test_train_writes_a_loadable_zip_config_checkpoints_and_evaluations(tiny_config, tmp_path):
+    out = tmp_path / "run"
+    assert train_tiny(tiny_config, out) == 0
+    model = MACDPPO.load(out / "model.zip")
+    assert model.num_timesteps >= 256
+    assert yaml.safe_load((out / "config.yaml").read_text())["env_kwargs"]["n_agents"] == 3
+    assert load_scenario_config(out / "model.zip")["env"] == "navigation"
+    assert (out / "best_model.zip").exists() and list((out / "checkpoints").glob("ckpt_*.zip"))
+    evaluations = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert len(evaluations) >= 3 and {"success", "steps", "reward", "timesteps"} <= set(evaluations[0])
+    assert list((out / "tb").rglob("events.out.tfevents*"))
+
+
+def test_resume_continues_the_timestep_count(tiny_config, tmp_path):
+    out = tmp_path / "run"
+    train_tiny(tiny_config, out)
+    checkpoint = sorted((out / "checkpoints").glob("ckpt_*.zip"))[0]
+    done = MACDPPO.load(checkpoint).num_timesteps
+    assert train_main(["--resume", str(checkpoint), "--timesteps", "512", "--out", str(out), "--no-progress"]) == 0
+    resumed = MACDPPO.load(out / "model.zip")
+    assert done < 512 <= resumed.num_timesteps < 512 + 64 + 1
+    # the learning-rate schedule carries on: lin_1e-3 at about 1/512 remaining progress
+    assert resumed.learning_rate(0.0) == 0.0 and resumed.policy.optimizer.param_groups[0]["lr"] < 1e-3 * 0.2
+
+
+def test_interrupted_run_leaves_a_loadable_checkpoint(tiny_config, tmp_path, monkeypatch):
+    original = TrainingMonitor._on_step
+
+    def interrupt_later(self):
+        if self.model.num_timesteps >= 96:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(TrainingMonitor, "_on_step", interrupt_later)
+    assert train_tiny(tiny_config, tmp_path / "run") == 130
+    (checkpoint,) = (tmp_path / "run" / "checkpoints").glob("interrupted_*.zip")
+    assert MACDPPO.load(checkpoint).num_timesteps >= 96
+    assert not list((tmp_path / "run" / "checkpoints").glob("*.tmp"))
+
+
+def test_curriculum_moves_through_team_sizes_and_init_from_warm_starts(tiny_config, tmp_path):
+    config = yaml.safe_load(tiny_config.read_text())
+    config["curriculum_threshold"] = 0.0  # every evaluation passes: move on at the first one
+    path = tmp_path / "curriculum.yaml"
+    path.write_text(yaml.safe_dump(config))
+    assert train_tiny(path, tmp_path / "cur", "--curriculum", "2,3", "--timesteps", "512") == 0
+    final = MACDPPO.load(tmp_path / "cur" / "model.zip")
+    assert final.observation_space["obs"].shape[0] == 3
+    assert load_scenario_config(tmp_path / "cur" / "model.zip")["stage"] == 1
+    teams = {json.loads(line)["team_size"] for line in (tmp_path / "cur" / "evaluations.jsonl").read_text().splitlines()}
+    assert teams == {2, 3}
+    assert (
+        train_tiny(tiny_config, tmp_path / "warm", "--init-from", str(tmp_path / "cur" / "model.zip"), "--n-agents", "5") == 0
+    )
+    warm = MACDPPO.load(tmp_path / "warm" / "model.zip")
+    assert warm.observation_space["obs"].shape[0] == 5
+
+
+def hand_run(model, episodes, n_agents, max_steps):
+    """The evaluation protocol by hand, through the PettingZoo env and the joint wrapper."""
+    success, steps, reward = [], [], []
+    for k in range(episodes):
+        env = joint_agents_v0(parallel_env("navigation", n_agents=n_agents, max_steps=max_steps))
+        obs, _ = env.reset(seed=EVAL_SEED + k)
+        total, t, done = 0.0, 0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, terminated, truncated, info = env.step(action)
+            total, t, done = total + r, t + 1, terminated or truncated
+        success.append(info["success"])
+        steps.append(t)
+        reward.append(total / t)
+    return np.array(success) * 100.0, np.array(steps), np.array(reward)
+
+
+def test_evaluate_table_matches_a_hand_run(tiny_config, tmp_path, capsys):
+    train_tiny(tiny_config, tmp_path / "run")
+    capsys.readouterr()
+    model_path = tmp_path / "run" / "model.zip"
+    assert evaluate_main([str(model_path), "--episodes", "6", "--format", "json", "--out", str(tmp_path / "e.json")]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    success, steps, reward = hand_run(MACDPPO.load(model_path), 6, n_agents=3, max_steps=20)
+    assert row["episodes"] == 6
+    assert row["success mean"] == pytest.approx(success.mean(), abs=1e-3)
+    assert row["steps mean"] == pytest.approx(steps.mean(), abs=1e-3)
+    assert row["steps std"] == pytest.approx(steps.std(), abs=1e-3)
+    assert row["reward mean"] == pytest.approx(reward.mean(), abs=1e-3)
+    assert row["reward std"] == pytest.approx(reward.std(), abs=1e-3)
+    saved = json.loads((tmp_path / "e.json").read_text())[0]
+    np.testing.assert_allclose(saved["episodes"]["steps"], steps)
+    # markdown: one header, one separator, one row per model; a model can run at another team size
+    assert evaluate_main([str(model_path), str(model_path), "--episodes", "2", "--n-agents", "5"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 4 and "success mean" in lines[0]
+
+
+def test_render_and_attention_outputs(tiny_config, tmp_path):
+    train_tiny(tiny_config, tmp_path / "run")
+    gif, png = tmp_path / "e.gif", tmp_path / "a.png"
+    evaluate_main([str(tmp_path / "run" / "model.zip"), "--episodes", "1", "--render", str(gif), "--attention", str(png)])
+    assert gif.stat().st_size > 1000 and png.stat().st_size > 1000
+
+
+def test_welch_marks_on_constructed_samples():
+    rng = np.random.default_rng(0)
+    low, high = rng.normal(0.0, 1.0, 100), rng.normal(1.0, 1.0, 100)
+    assert welch_mark(high, low, higher_is_better=True) == "+"
+    assert welch_mark(low, high, higher_is_better=True) == "-"
+    assert welch_mark(high, low, higher_is_better=False) == "-"  # e.g. more steps is worse
+    assert welch_mark(low, low + rng.normal(0, 0.01, 100), higher_is_better=True) == "="
+    assert welch_mark(np.ones(10), np.ones(10), higher_is_better=True) == "="
+    assert welch_mark(np.ones(10), np.zeros(10), higher_is_better=True) == "+"
+    a = EpisodeResults("a", np.ones(50, bool), np.full(50, 10), rng.normal(-0.5, 0.1, 50))
+    b = EpisodeResults("b", np.zeros(50, bool), np.full(50, 50), rng.normal(-0.9, 0.1, 50))
+    table = results_table([a, b], baseline=b)
+    assert "| a | 50 | 100.0 | 0.0 | 10.0 | 0.0 |" in table and table.endswith("| base base base |")
+    assert "+ + +" in table
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["train.py", "--env", "tag"], "invalid choice"),
+        (["train.py", "--method", "gossip"], "invalid choice"),
+        (["train.py", "--resume", "missing.zip"], "no such model file"),
+        (["train.py", "--env", "navigation", "--n-predators", "3"], "does not apply to navigation"),
+        (["evaluate.py", "missing.zip"], "no such model file"),
+    ],
+)
+def test_bad_arguments_give_one_line_errors(args, message):
+    result = subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
+    train_tiny(tiny_config, tmp_path / "run")
+    result = subprocess.run(
+        [sys.executable, "evaluate.py", str(tmp_path / "run" / "model.zip"), "--env", "predator_prey"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "trained on navigation" in result.stderr
