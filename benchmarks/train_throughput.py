@@ -1,0 +1,79 @@
+"""End-to-end PPO training throughput (env-steps per second: rollouts + updates), side by side.
+
+    python benchmarks/train_throughput.py           # writes benchmarks/RESULTS.md
+    python benchmarks/train_throughput.py --quick
+
+MACDPPO with ``comm="cdn"`` (MACD-RL), ``"range"`` (TRANSFER) and ``"none"``, and SB3's plain PPO with
+``MultiInputPolicy`` (MLP over the flattened joint observation), on navigation at N = 6 and 29, 2 torch
+threads, with the PPO settings of ``sb3_macd/configs/navigation_macd.yaml``. Configurations are interleaved
+and each figure is the median over repeats of timed ``learn()`` calls after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch as th
+import yaml
+from stable_baselines3 import PPO
+
+from results_md import machine, update_section
+from sb3_macd import MACDPPO, make_vec_env
+from sb3_macd.training import CONFIG_DIR
+
+POLICIES = ("cdn", "range", "none", "mlp")
+
+
+def build(policy: str, n_agents: int, config: dict):
+    env = make_vec_env("navigation", config["n_envs"], seed=0, n_agents=n_agents)
+    algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
+    if policy == "mlp":
+        return PPO("MultiInputPolicy", env, seed=0, **algo)
+    return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs={**config["policy_kwargs"], "comm": policy}, **config["algo_kwargs"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--no-write", action="store_true")
+    args = parser.parse_args()
+    th.set_num_threads(2)
+    config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
+    steps_per_iter = config["n_envs"] * config["algo_kwargs"]["n_steps"]
+    repeats, iters = (1, 1) if args.quick else (3, 2)
+    fps = {(p, n): [] for p in POLICIES for n in (6, 29)}
+    models = {}
+    for key in fps:
+        models[key] = build(key[0], key[1], config)
+        models[key].learn(steps_per_iter)  # warm-up
+    for _ in range(repeats):
+        for key, model in models.items():
+            start = time.perf_counter()
+            model.learn(steps_per_iter * iters, reset_num_timesteps=False)
+            fps[key].append(steps_per_iter * iters / (time.perf_counter() - start))
+    algo = config["algo_kwargs"]
+    lines = [
+        "## Training throughput (`benchmarks/train_throughput.py`)",
+        "",
+        f"Env-steps (team steps) per second of `learn()`, rollouts and updates together, 2 torch threads, median of",
+        f"{repeats} repeats x {iters} PPO iterations after a warm-up, interleaved, on {machine()}.",
+        f"PPO settings from `navigation_macd.yaml`: {config['n_envs']} envs x {algo['n_steps']} steps, minibatch "
+        f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "
+        f"{config['policy_kwargs']['n_heads']} heads, {config['policy_kwargs']['n_hops']} hops.",
+        "",
+        "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) |",
+        "|---|" + "---|" * len(POLICIES) + "---|",
+    ]
+    for n in (6, 29):
+        med = {p: float(np.median(fps[(p, n)])) for p in POLICIES}
+        lines.append(f"| {n} | " + " | ".join(f"{med[p]:,.0f}" for p in POLICIES) + f" | {med['mlp'] / med['cdn']:.2f}x |")
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        update_section("train_throughput", text)
+
+
+if __name__ == "__main__":
+    main()
