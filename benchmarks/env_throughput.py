@@ -22,7 +22,6 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-
 from results_md import machine, update_section  # noqa: E402
 
 TEAM_SIZES = (6, 15, 20, 29)

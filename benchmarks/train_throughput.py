@@ -17,9 +17,9 @@ import time
 import numpy as np
 import torch as th
 import yaml
+from results_md import machine, update_section
 from stable_baselines3 import PPO
 
-from results_md import machine, update_section
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.training import CONFIG_DIR
 
@@ -31,7 +31,9 @@ def build(policy: str, n_agents: int, config: dict):
     algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
     if policy == "mlp":
         return PPO("MultiInputPolicy", env, seed=0, **algo)
-    return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs={**config["policy_kwargs"], "comm": policy}, **config["algo_kwargs"])
+    return MACDPPO(
+        "MACDPolicy", env, seed=0, policy_kwargs={**config["policy_kwargs"], "comm": policy}, **config["algo_kwargs"]
+    )
 
 
 def main() -> None:
@@ -57,7 +59,7 @@ def main() -> None:
     lines = [
         "## Training throughput (`benchmarks/train_throughput.py`)",
         "",
-        f"Env-steps (team steps) per second of `learn()`, rollouts and updates together, 2 torch threads, median of",
+        "Env-steps (team steps) per second of `learn()`, rollouts and updates together, 2 torch threads, median of",
         f"{repeats} repeats x {iters} PPO iterations after a warm-up, interleaved, on {machine()}.",
         f"PPO settings from `navigation_macd.yaml`: {config['n_envs']} envs x {algo['n_steps']} steps, minibatch "
         f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "

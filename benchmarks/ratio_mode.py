@@ -1,0 +1,95 @@
+"""Per-agent vs joint ratio clipping in MACDPPO: which learns faster on navigation N = 6?
+
+    python benchmarks/ratio_mode.py --timesteps 500000 --seeds 0 1
+
+Trains MACD-RL with ``sb3_macd/configs/navigation_macd.yaml`` twice per seed, ``ratio_mode="agent"``
+(each agent's ratio clipped separately, MAPPO-style) and ``"joint"`` (the joint action's ratio, SB3's
+MultiDiscrete behaviour), the two runs side by side in two processes of one torch thread each. The learning
+curve is the evaluation during training (deterministic policy, 50 episodes on the validation seeds, every
+``--eval-freq`` steps); the table reports it at each evaluation point, averaged over seeds, and writes
+benchmarks/RESULTS.md. Run folders go to ``runs/ratio_mode/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import multiprocessing as mp
+import pathlib
+
+import numpy as np
+from results_md import machine, update_section
+
+MODES = ("agent", "joint")
+
+
+def run(args: tuple[str, int, int, int, str]) -> str:
+    mode, seed, timesteps, eval_freq, out = args
+    from sb3_macd.training import load_config, train
+
+    config = copy.deepcopy(load_config(env="navigation", method="macd"))
+    config.update(seed=seed, total_timesteps=timesteps, eval_freq=eval_freq, checkpoint_freq=timesteps, torch_threads=1)
+    config["algo_kwargs"]["ratio_mode"] = mode
+    run_dir = pathlib.Path(out) / f"{mode}_s{seed}"
+    if (run_dir / "evaluations.jsonl").exists():
+        (run_dir / "evaluations.jsonl").unlink()
+    train(config, run_dir, progress=False)
+    return str(run_dir)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--timesteps", type=int, default=500_000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--eval-freq", type=int, default=50_000)
+    parser.add_argument("--out", default="runs/ratio_mode")
+    parser.add_argument("--no-write", action="store_true")
+    args = parser.parse_args()
+    jobs = [(mode, seed, args.timesteps, args.eval_freq, args.out) for seed in args.seeds for mode in MODES]
+    with mp.get_context("spawn").Pool(2) as pool:
+        run_dirs = pool.map(run, jobs)
+    curves: dict[str, dict[int, list[dict]]] = {mode: {} for mode in MODES}
+    for (mode, *_), run_dir in zip(jobs, run_dirs):
+        for line in (pathlib.Path(run_dir) / "evaluations.jsonl").read_text().splitlines():
+            row = json.loads(line)
+            curves[mode].setdefault(row["timesteps"] // args.eval_freq * args.eval_freq, []).append(row)
+    points = sorted(set(curves["agent"]) & set(curves["joint"]))
+    lines = [
+        "## Per-agent vs joint ratio clipping (`benchmarks/ratio_mode.py`)",
+        "",
+        f"MACD-RL on navigation N=6 with `navigation_macd.yaml`, seeds {args.seeds}, evaluation during training",
+        "(deterministic, 50 episodes on validation seeds) at each point; mean over seeds. Both modes ran side by side,",
+        f"one torch thread each, on {machine()}.",
+        "",
+        "| timesteps | agent: success % | agent: steps | agent: reward | joint: success % | joint: steps | joint: reward |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in points:
+        cells = []
+        for mode in MODES:
+            rows = curves[mode][t]
+            cells += [
+                f"{100 * np.mean([r['success'] for r in rows]):.0f}",
+                f"{np.mean([r['steps'] for r in rows]):.1f}",
+                f"{np.mean([r['reward'] for r in rows]):.3f}",
+            ]
+        lines.append(f"| {t:,} | " + " | ".join(cells) + " |")
+    final = {m: np.mean([r["reward"] for r in curves[m][points[-1]]]) for m in MODES}
+    area = {m: np.mean([np.mean([r["reward"] for r in curves[m][t]]) for t in points]) for m in MODES}
+    wall = {m: np.mean([curves[m][points[-1]][i]["wall_time"] for i in range(len(curves[m][points[-1]]))]) for m in MODES}
+    better = max(MODES, key=lambda m: area[m])
+    lines += [
+        "",
+        f"Mean evaluation reward over the curve: agent {area['agent']:.3f}, joint {area['joint']:.3f}; at the end: agent "
+        f"{final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last point: agent {wall['agent']:.0f} s, "
+        f"joint {wall['joint']:.0f} s. Faster learner by the curve: **{better}**.",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        update_section("ratio_mode", text)
+
+
+if __name__ == "__main__":
+    main()
