@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecNormalize
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
 from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
@@ -58,6 +58,9 @@ DEFAULTS: dict[str, Any] = {
     # normalisation). The value targets then stay O(1), so the value loss does not swamp the shared
     # network's gradient under max_grad_norm. Evaluation always reports raw rewards.
     "normalize_reward": True,
+    # Training-only bonus added to the team reward when an episode succeeds (0: the scenario's reward as is).
+    # Evaluation never sees it: tables always report the scenario's own reward.
+    "success_bonus": 0.0,
     "torch_threads": 2,
 }
 
@@ -152,6 +155,24 @@ def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
     if normalizer is not None:
         _atomic_write(normalizer_path(path), pickle.dumps(normalizer.ret_rms))
     return path
+
+
+class SuccessBonus(VecEnvWrapper):
+    """Add ``bonus`` to the reward of every step that ends an episode with ``info["success"]``."""
+
+    def __init__(self, venv: Any, bonus: float) -> None:
+        super().__init__(venv)
+        self.bonus = float(bonus)
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for b in np.flatnonzero(dones):
+            if infos[b].get("success"):
+                rewards[b] += self.bonus
+        return obs, rewards, dones, infos
 
 
 class TrainingMonitor(BaseCallback):
@@ -313,6 +334,8 @@ def train(
 
     def stage_env(index: int, reward_stats: Any = None):
         env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
+        if config["success_bonus"]:
+            env = SuccessBonus(env, config["success_bonus"])
         if not config["normalize_reward"]:
             return env
         gamma = float(config["algo_kwargs"].get("gamma", 0.99))

@@ -185,3 +185,20 @@ def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config,
     )
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "trained on navigation" in result.stderr
+
+
+def test_success_bonus_is_added_only_on_successful_episode_ends():
+    from sb3_macd import make_vec_env
+    from sb3_macd.training import SuccessBonus
+
+    venv = make_vec_env("navigation", 2, seed=0, n_agents=1)
+    env = SuccessBonus(venv, 5.0)
+    env.reset()
+    world = venv.scenario.world
+    world.pos[0, 0] = world.pos[0, 1]  # env 0: the agent sits on its landmark
+    world.pos[1, 0] = world.pos[1, 1] + 0.5
+    venv.scenario._geometry.clear()
+    _, rewards, dones, infos = env.step(np.zeros((2, 1), dtype=int))
+    assert dones[0] and infos[0]["success"] and not dones[1]
+    assert rewards[0] == pytest.approx(5.0)  # bonus + minus a zero distance
+    assert rewards[1] < 0

@@ -88,7 +88,7 @@ class CognitionDifferenceNetwork(nn.Module):
         obs_dim: int,
         hidden_dim: int = 64,
         cognition_dim: int = 16,
-        edge_hidden: int = 16,
+        edge_hidden: int = 8,
         tau: float = 1.0,
         logvar_range: tuple[float, float] = (-6.0, 4.0),
     ) -> None:
