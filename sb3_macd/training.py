@@ -19,6 +19,7 @@ import json
 import os
 import pathlib
 import pickle
+import platform
 import time
 from collections import deque
 from typing import Any
@@ -367,17 +368,32 @@ def train(
         monitor = TrainingMonitor(
             run_dir, config, kwargs, stop_at_success=None if last_stage else config["curriculum_threshold"], progress=progress
         )
+        started = time.time()
         try:
             model.learn(remaining, callback=monitor, reset_num_timesteps=False, tb_log_name="run")
         except KeyboardInterrupt:
             path = atomic_save(model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip")
+            _record_training(run_dir, model, time.time() - started)
             print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
             raise TrainingInterrupted(path) from None
+        _record_training(run_dir, model, time.time() - started)
         if not last_stage and not monitor.reached_threshold:
             print(f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
             break
     assert model is not None
     return atomic_save(model, run_dir / "model.zip")
+
+
+def _record_training(run_dir: pathlib.Path, model: MACDPPO, seconds: float) -> None:
+    """Accumulate timesteps and wall-clock time (over stages and resumes) in ``training.json``."""
+    path = run_dir / "training.json"
+    record = json.loads(path.read_text()) if path.is_file() else {"wall_time_min": 0.0}
+    record["timesteps"] = int(model.num_timesteps)
+    record["wall_time_min"] = round(record["wall_time_min"] + seconds / 60.0, 2)
+    import torch as th
+
+    record["machine"] = f"{platform.machine()}, {os.cpu_count()} cores, {th.get_num_threads()} torch threads"
+    path.write_text(json.dumps(record, indent=1))
 
 
 def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:

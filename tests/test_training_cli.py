@@ -50,6 +50,7 @@ def test_train_writes_a_loadable_zip_config_checkpoints_and_evaluations(tiny_con
     evaluations = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
     assert len(evaluations) >= 3 and {"success", "steps", "reward", "timesteps"} <= set(evaluations[0])
     assert list((out / "tb").rglob("events.out.tfevents*"))
+    assert json.loads((out / "training.json").read_text())["timesteps"] == model.num_timesteps
 
 
 def test_resume_continues_the_timestep_count(tiny_config, tmp_path):
