@@ -30,6 +30,7 @@ def run(args: tuple[str, int, int, int, str]) -> str:
 
     config = copy.deepcopy(load_config(env="navigation", method="macd"))
     config.update(seed=seed, total_timesteps=timesteps, eval_freq=eval_freq, checkpoint_freq=timesteps, torch_threads=1)
+    config.update(curriculum=None, env_kwargs={**config["env_kwargs"], "n_agents": 6})  # N = 6 throughout
     config["algo_kwargs"]["ratio_mode"] = mode
     run_dir = pathlib.Path(out) / f"{mode}_s{seed}"
     if (run_dir / "evaluations.jsonl").exists():
@@ -45,10 +46,14 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=50_000)
     parser.add_argument("--out", default="runs/ratio_mode")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--report-only", action="store_true", help="rebuild the table from the run folders in --out")
     args = parser.parse_args()
     jobs = [(mode, seed, args.timesteps, args.eval_freq, args.out) for seed in args.seeds for mode in MODES]
-    with mp.get_context("spawn").Pool(2) as pool:
-        run_dirs = pool.map(run, jobs)
+    if args.report_only:
+        run_dirs = [str(pathlib.Path(args.out) / f"{mode}_s{seed}") for mode, seed, *_ in jobs]
+    else:
+        with mp.get_context("spawn").Pool(2) as pool:
+            run_dirs = pool.map(run, jobs)
     curves: dict[str, dict[int, list[dict]]] = {mode: {} for mode in MODES}
     for (mode, *_), run_dir in zip(jobs, run_dirs):
         for line in (pathlib.Path(run_dir) / "evaluations.jsonl").read_text().splitlines():
@@ -78,12 +83,21 @@ def main() -> None:
     final = {m: np.mean([r["reward"] for r in curves[m][points[-1]]]) for m in MODES}
     area = {m: np.mean([np.mean([r["reward"] for r in curves[m][t]]) for t in points]) for m in MODES}
     wall = {m: np.mean([curves[m][points[-1]][i]["wall_time"] for i in range(len(curves[m][points[-1]]))]) for m in MODES}
-    better = max(MODES, key=lambda m: area[m])
+    # Curves closer than this (mean evaluation reward) are a tie for one or two seeds; wall time decides then.
+    tie = abs(area["agent"] - area["joint"]) < 0.01
+    better = min(MODES, key=lambda m: wall[m]) if tie else max(MODES, key=lambda m: area[m])
+    verdict = (
+        f"the curves tie per sample (difference {abs(area['agent'] - area['joint']):.3f} < 0.01), so the cheaper "
+        f"update wins: **{better}**"
+        if tie
+        else f"**{better}** learns faster per sample"
+    )
     lines += [
         "",
         f"Mean evaluation reward over the curve: agent {area['agent']:.3f}, joint {area['joint']:.3f}; at the end: agent "
         f"{final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last point: agent {wall['agent']:.0f} s, "
-        f"joint {wall['joint']:.0f} s. Faster learner by the curve: **{better}**.",
+        f"joint {wall['joint']:.0f} s (agent mode recomputes per-agent old log-probabilities once per update). "
+        f"Verdict: {verdict}.",
     ]
     text = "\n".join(lines)
     print(text)

@@ -81,7 +81,10 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
     if args.method:
         config["method"] = args.method
-    config["env_kwargs"].update(_team_overrides(args, config["env"]))
+    team = _team_overrides(args, config["env"])
+    config["env_kwargs"].update(team)
+    if team and not args.curriculum:
+        config["curriculum"] = None  # an explicit team size wins over the config's curriculum
     for flag, key, cast in (("timesteps", "total_timesteps", int), ("seed", "seed", int), ("n_envs", "n_envs", int)):
         if getattr(args, flag) is not None:
             config[key] = cast(getattr(args, flag))

@@ -30,8 +30,8 @@ class MACDPPO(PPO):
 
     :param ratio_mode: ``"agent"`` clips each agent's probability ratio separately against the shared team
         advantage and averages the clipped objectives (as MAPPO); ``"joint"`` clips the ratio of the joint
-        action's probability (SB3's behaviour for MultiDiscrete). See benchmarks/RESULTS.md for which learns
-        faster. In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
+        action's probability (SB3's behaviour for MultiDiscrete), the default: on navigation N=6 both learned
+        equally per sample and "joint" updates are cheaper (benchmarks/RESULTS.md, ``ratio_mode.py``). In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
         with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
     :param kwargs: everything ``stable_baselines3.PPO`` takes
@@ -40,7 +40,7 @@ class MACDPPO(PPO):
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "MACDPolicy": MACDPolicy}
 
     def __init__(
-        self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "agent", **kwargs: Any
+        self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "joint", **kwargs: Any
     ) -> None:
         if ratio_mode not in RATIO_MODES:
             raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")

@@ -15,9 +15,9 @@ policy_kwargs:
   tau: 1.0
 algo_kwargs:
   n_steps: 128
-  batch_size: 2048
-  n_epochs: 4
-  learning_rate: 3.0e-4
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 5.0e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -25,10 +25,12 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  ratio_mode: agent
+  ratio_mode: joint
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
-curriculum_threshold: 0.9
+curriculum: [3, 6]  # TRANSFER-style: N=3 until 80% evaluation success, then N=6
+curriculum_threshold: 0.8
 normalize_reward: true
+success_bonus: 10.0
 torch_threads: 2

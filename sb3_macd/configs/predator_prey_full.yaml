@@ -17,9 +17,9 @@ policy_kwargs:
   tau: 1.0
 algo_kwargs:
   n_steps: 128
-  batch_size: 2048
-  n_epochs: 4
-  learning_rate: 3.0e-4
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 5.0e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
@@ -27,7 +27,7 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  ratio_mode: agent
+  ratio_mode: joint
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
