@@ -42,7 +42,8 @@ class SharedCategoricalDistribution(MultiCategoricalDistribution):
         self.n_actions = int(action_dims[0])
 
     def proba_distribution(self, action_logits: th.Tensor) -> SharedCategoricalDistribution:
-        self.distribution = Categorical(logits=action_logits.reshape(action_logits.shape[0], -1, self.n_actions))
+        logits = action_logits.reshape(action_logits.shape[0], -1, self.n_actions)
+        self.distribution = Categorical(logits=logits, validate_args=False)  # validation costs as much as the rest
         return self
 
     def agent_log_prob(self, actions: th.Tensor) -> th.Tensor:
