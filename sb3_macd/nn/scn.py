@@ -10,14 +10,13 @@ from torch import nn
 def aggregate(attention: th.Tensor, z: th.Tensor) -> th.Tensor:
     """``out[b, i, h] = sum_j attention[b, i, j, h] * z[b, j, h]``, heads concatenated: ``(B, N, heads * d)``.
 
-    One ``bmm`` computes every (head, head') pairing and the wanted terms are its diagonal. That is
-    ``heads`` times the necessary flops, yet fwd+bwd ran 3-7x faster on a 2-core CPU than bmm over
-    ``B * heads`` tiny matrices or a broadcast product, at N = 6, 12 and 29.
+    One batched matmul over ``B * heads`` graphs. Inside a full hop (forward and backward, one thread) this beat
+    a broadcast product and a head-pairs matmul at both N = 6 and N = 29.
     """
     bsz, n, heads, head_dim = z.shape
-    pairs = th.bmm(attention.transpose(2, 3).reshape(bsz, n * heads, n), z.reshape(bsz, n, heads * head_dim))
-    out = pairs.view(bsz, n, heads, heads, head_dim).diagonal(dim1=2, dim2=3)  # (B, N, d, heads)
-    return out.transpose(2, 3).reshape(bsz, n, heads * head_dim)
+    a = attention.permute(0, 3, 1, 2).reshape(bsz * heads, n, n)
+    values = z.permute(0, 2, 1, 3).reshape(bsz * heads, n, head_dim)
+    return th.bmm(a, values).view(bsz, heads, n, head_dim).transpose(1, 2).reshape(bsz, n, heads * head_dim)
 
 
 class GraphAttentionHop(nn.Module):
@@ -29,8 +28,8 @@ class GraphAttentionHop(nn.Module):
     through ELU (eq. 14); a residual connection and LayerNorm keep deep stacks stable.
 
     The edge mask enters the softmax multiplicatively, ``alpha_ij = m_ij exp(e_ij) / sum_k m_ik exp(e_ik)``,
-    so a straight-through Gumbel mask passes gradients back to the edge selector. The diagonal must be 1:
-    an agent with no kept neighbour attends to itself only.
+    so a straight-through Gumbel mask passes gradients back to the edge selector (dropped edges included).
+    The diagonal must be 1: an agent with no kept neighbour attends to itself only.
 
     :param dim: node feature width (divisible by ``n_heads``)
     :param n_heads: attention heads
@@ -59,13 +58,12 @@ class GraphAttentionHop(nn.Module):
         z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
         score_dst = (z * self.att_dst).sum(-1)  # (B, N, heads): receiver i
         score_src = (z * self.att_src).sum(-1)  # (B, N, heads): sender j
-        # Scores laid out (B, i, j, heads): the fastest layout for the aggregation at small N.
+        # Scores laid out (B, i, j, heads): receiver i, sender j.
         e = F.leaky_relu(score_dst.unsqueeze(2) + score_src.unsqueeze(1), self.negative_slope)
-        m = mask.unsqueeze(-1)
-        # Max over candidate edges only, for a stable exp; masked entries then contribute exactly 0.
-        e_max = e.masked_fill(m <= 0, float("-inf")).amax(2, keepdim=True).detach()
-        weights = m * th.exp((e - e_max).masked_fill(m <= 0, 0.0))
-        attention = weights / weights.sum(2, keepdim=True)
+        # softmax over every j, then keep only the kept edges and renormalise: exactly the softmax over kept
+        # neighbours (eq. 13), with gradients reaching the mask (and through it the edge selector).
+        weights = th.softmax(e, dim=2) * mask.unsqueeze(-1)
+        attention = weights / weights.sum(2, keepdim=True).clamp_min(1e-30)
         out = self.norm(h + F.elu(aggregate(attention, z)))
         return out, attention.permute(0, 3, 1, 2)
 
