@@ -62,6 +62,8 @@ DEFAULTS: dict[str, Any] = {
     # Training-only bonus added to the team reward when an episode succeeds (0: the scenario's reward as is).
     # Evaluation never sees it: tables always report the scenario's own reward.
     "success_bonus": 0.0,
+    # Training-only, navigation: this times the fraction of landmarks covered (< 0.1) added every step.
+    "coverage_bonus": 0.0,
     "torch_threads": 2,
 }
 
@@ -95,6 +97,8 @@ def validate_config(config: dict[str, Any]) -> dict[str, Any]:
     for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
         if int(config[key]) < 1:
             raise ValueError(f"{key} must be >= 1, got {config[key]}")
+    if config["coverage_bonus"] and config["env"] != "navigation":
+        raise ValueError("coverage_bonus applies to navigation only")
     if config["curriculum"] is not None:
         sizes = [int(n) for n in config["curriculum"]]
         if not sizes or min(sizes) < 1:
@@ -159,17 +163,25 @@ def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
 
 
 class SuccessBonus(VecEnvWrapper):
-    """Add ``bonus`` to the reward of every step that ends an episode with ``info["success"]``."""
+    """Training-time shaping: ``bonus`` on every step that ends an episode with ``info["success"]``, and
+    ``coverage_bonus`` times the fraction of landmarks covered after each step (navigation).
 
-    def __init__(self, venv: Any, bonus: float) -> None:
+    The scenario's own reward prizes getting close, but barely separates 0.12 from 0.08 from a landmark,
+    while success needs every agent below 0.1; these terms make that threshold visible to the learner.
+    """
+
+    def __init__(self, venv: Any, bonus: float, coverage_bonus: float = 0.0) -> None:
         super().__init__(venv)
         self.bonus = float(bonus)
+        self.coverage_bonus = float(coverage_bonus)
 
     def reset(self) -> Any:
         return self.venv.reset()
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
+        if self.coverage_bonus:
+            rewards = rewards + self.coverage_bonus * self.venv.unwrapped.scenario.coverage.astype(rewards.dtype)
         for b in np.flatnonzero(dones):
             if infos[b].get("success"):
                 rewards[b] += self.bonus
@@ -335,8 +347,8 @@ def train(
 
     def stage_env(index: int, reward_stats: Any = None):
         env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
-        if config["success_bonus"]:
-            env = SuccessBonus(env, config["success_bonus"])
+        if config["success_bonus"] or config["coverage_bonus"]:
+            env = SuccessBonus(env, config["success_bonus"], config["coverage_bonus"])
         if not config["normalize_reward"]:
             return env
         gamma = float(config["algo_kwargs"].get("gamma", 0.99))

@@ -203,3 +203,23 @@ def test_success_bonus_is_added_only_on_successful_episode_ends():
     assert dones[0] and infos[0]["success"] and not dones[1]
     assert rewards[0] == pytest.approx(5.0)  # bonus + minus a zero distance
     assert rewards[1] < 0
+
+
+def test_coverage_bonus_adds_the_covered_fraction_every_step():
+    from sb3_macd import make_vec_env
+    from sb3_macd.training import SuccessBonus
+
+    venv = make_vec_env("navigation", 1, seed=0, n_agents=2)
+    env = SuccessBonus(venv, bonus=0.0, coverage_bonus=2.0)
+    env.reset()
+    world = venv.scenario.world
+    world.pos[0, 0] = world.pos[0, 2]  # agent 0 on landmark 0, agent 1 far from landmark 1
+    world.pos[0, 1] = world.pos[0, 3] + 0.7
+    venv.scenario._geometry.clear()
+    _, rewards, _, _ = env.step(np.zeros((1, 2), dtype=int))
+    matched = venv.scenario.matched_distances()[0]
+    assert rewards[0] == pytest.approx(-matched.mean() + 2.0 * 0.5, abs=1e-5)
+    with pytest.raises(ValueError, match="navigation only"):
+        from sb3_macd.training import DEFAULTS, validate_config
+
+        validate_config({**DEFAULTS, "env": "predator_prey", "coverage_bonus": 1.0})

@@ -115,5 +115,8 @@ class Navigation(Scenario):
     def _reward_and_success(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         matched = self.matched_distances()
         reward = -matched.mean(axis=1)
-        success = (matched < self.success_distance).all(axis=1)
+        covered = matched < self.success_distance
+        #: fraction of landmarks covered after the last step, per env (read by training-time reward shaping)
+        self.coverage = covered.mean(axis=1)
+        success = covered.all(axis=1)
         return np.repeat(reward[:, None], self.n_agents, axis=1), success, {}
