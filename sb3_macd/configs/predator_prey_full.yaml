@@ -8,7 +8,7 @@ env_kwargs:
 method: full
 seed: 0
 n_envs: 32
-total_timesteps: 2000000
+total_timesteps: 600000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
