@@ -23,7 +23,7 @@ from stable_baselines3 import PPO
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.training import CONFIG_DIR
 
-POLICIES = ("cdn", "range", "none", "mlp")
+POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32")  # cdn-h32: MACD-RL with hidden_dim 32, for the trade-off
 
 
 def build(policy: str, n_agents: int, config: dict):
@@ -65,12 +65,16 @@ def main() -> None:
         f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "
         f"{config['policy_kwargs']['n_heads']} heads, {config['policy_kwargs']['n_hops']} hops.",
         "",
-        "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) |",
-        "|---|" + "---|" * len(POLICIES) + "---|",
+        "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) | MLP / cdn-h32 |",
+        "|---|" + "---|" * len(POLICIES) + "---|---|",
     ]
     for n in (6, 29):
         med = {p: float(np.median(fps[(p, n)])) for p in POLICIES}
-        lines.append(f"| {n} | " + " | ".join(f"{med[p]:,.0f}" for p in POLICIES) + f" | {med['mlp'] / med['cdn']:.2f}x |")
+        lines.append(
+            f"| {n} | "
+            + " | ".join(f"{med[p]:,.0f}" for p in POLICIES)
+            + f" | {med['mlp'] / med['cdn']:.2f}x | {med['mlp'] / med['cdn-h32']:.2f}x |"
+        )
     text = "\n".join(lines)
     print(text)
     if not args.no_write:
