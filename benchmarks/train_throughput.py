@@ -26,8 +26,12 @@ from sb3_macd.training import CONFIG_DIR
 POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32")  # cdn-h32: MACD-RL with hidden_dim 32, for the trade-off
 
 
+# At N = 29 one iteration of 32 envs takes minutes for the attention policies; 8 envs keep the run short.
+N_ENVS = {6: None, 29: 8}
+
+
 def build(policy: str, n_agents: int, config: dict):
-    env = make_vec_env("navigation", config["n_envs"], seed=0, n_agents=n_agents)
+    env = make_vec_env("navigation", N_ENVS[n_agents] or config["n_envs"], seed=0, n_agents=n_agents)
     algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
     if policy == "mlp":
         return PPO("MultiInputPolicy", env, seed=0, **algo)
@@ -43,25 +47,25 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(2)
     config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
-    steps_per_iter = config["n_envs"] * config["algo_kwargs"]["n_steps"]
-    repeats, iters = (1, 1) if args.quick else (3, 2)
+    repeats, iters = (1, 1) if args.quick else (3, 1)
     fps = {(p, n): [] for p in POLICIES for n in (6, 29)}
-    models = {}
+    models, steps_per_iter = {}, {}
     for key in fps:
         models[key] = build(key[0], key[1], config)
-        models[key].learn(steps_per_iter)  # warm-up
+        steps_per_iter[key] = models[key].n_envs * models[key].n_steps
+        models[key].learn(steps_per_iter[key])  # warm-up
     for _ in range(repeats):
         for key, model in models.items():
             start = time.perf_counter()
-            model.learn(steps_per_iter * iters, reset_num_timesteps=False)
-            fps[key].append(steps_per_iter * iters / (time.perf_counter() - start))
+            model.learn(steps_per_iter[key] * iters, reset_num_timesteps=False)
+            fps[key].append(steps_per_iter[key] * iters / (time.perf_counter() - start))
     algo = config["algo_kwargs"]
     lines = [
         "## Training throughput (`benchmarks/train_throughput.py`)",
         "",
         "Env-steps (team steps) per second of `learn()`, rollouts and updates together, 2 torch threads, median of",
         f"{repeats} repeats x {iters} PPO iterations after a warm-up, interleaved, on {machine()}.",
-        f"PPO settings from `navigation_macd.yaml`: {config['n_envs']} envs x {algo['n_steps']} steps, minibatch "
+        f"PPO settings from `navigation_macd.yaml`: {config['n_envs']} envs (8 at N=29) x {algo['n_steps']} steps, minibatch "
         f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "
         f"{config['policy_kwargs']['n_heads']} heads, {config['policy_kwargs']['n_hops']} hops.",
         "",
