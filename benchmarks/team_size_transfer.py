@@ -1,0 +1,66 @@
+"""The shipped navigation models (trained at N = 6) run zero-shot at the paper's team sizes N = 6, 15, 20, 29.
+
+    python benchmarks/team_size_transfer.py [--episodes 100]
+
+Evaluation protocol of ``evaluate.py`` (deterministic, seeds 1,000,000 + k); MACD-RL against TRANSFER with
+Welch's t-test per N (marks in the order success/steps/reward). Writes benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import torch as th
+from results_md import machine, update_section
+
+from sb3_macd import MACDPPO, make_vec_env
+from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark
+
+MODELS = pathlib.Path(__file__).resolve().parent.parent / "models"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--no-write", action="store_true")
+    args = parser.parse_args()
+    th.set_num_threads(2)
+    lines = [
+        "## Team-size transfer (`benchmarks/team_size_transfer.py`)",
+        "",
+        f"Shipped navigation models trained at N=6, evaluated at other N without retraining; {args.episodes} episodes",
+        f"each, deterministic, on {machine()}. Success in %, steps and reward as mean (std).",
+        "",
+        "| N | MACD-RL success | MACD-RL steps | MACD-RL reward | TRANSFER success | TRANSFER steps | TRANSFER reward "
+        "| MACD vs TRANSFER |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for n in (6, 15, 20, 29):
+        env_kwargs = {"n_agents": n}
+        results = {}
+        for method in ("macd", "transfer"):
+            path = MODELS / f"navigation_n6_{method}.zip"
+            model = MACDPPO.load(path, env=make_vec_env("navigation", 1, **env_kwargs), device="cpu")
+            results[method] = run_episodes(model, "navigation", env_kwargs, args.episodes, name=method)
+        cells = []
+        for method in ("macd", "transfer"):
+            s = results[method].summary()
+            cells += [
+                f"{s[f'{m}_mean']:.1f} ({s[f'{m}_std']:.1f})"
+                if m != "reward"
+                else f"{s['reward_mean']:.3f} ({s['reward_std']:.3f})"
+                for m in METRICS
+            ]
+        marks = " ".join(
+            welch_mark(getattr(results["macd"], m), getattr(results["transfer"], m), HIGHER_IS_BETTER[m]) for m in METRICS
+        )
+        lines.append(f"| {n} | " + " | ".join(cells) + f" | {marks} |")
+    text = "\n".join(lines)
+    print(text)
+    if not args.no_write:
+        update_section("team_size_transfer", text)
+
+
+if __name__ == "__main__":
+    main()
