@@ -35,9 +35,10 @@ def build(policy: str, n_agents: int, config: dict):
     algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
     if policy == "mlp":
         return PPO("MultiInputPolicy", env, seed=0, **algo)
-    return MACDPPO(
-        "MACDPolicy", env, seed=0, policy_kwargs={**config["policy_kwargs"], "comm": policy}, **config["algo_kwargs"]
-    )
+    policy_kwargs = {**config["policy_kwargs"], "comm": policy}
+    if policy == "cdn-h32":
+        policy_kwargs.update(comm="cdn", hidden_dim=32)
+    return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=policy_kwargs, **config["algo_kwargs"])
 
 
 def main() -> None:
