@@ -22,7 +22,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from results_md import machine, update_section  # noqa: E402
+from results_md import machine, publish  # noqa: E402
 
 TEAM_SIZES = (6, 15, 20, 29)
 BATCHES = (1, 16, 64, 256)
@@ -83,10 +83,7 @@ def main() -> None:
         base = float(np.median(theirs[n]))
         cells = [f"{np.median(ours[(n, b)]):,.0f} ({np.median(ours[(n, b)]) / base:.0f}x)" for b in BATCHES]
         lines.append(f"| {n} | {base:,.0f} | " + " | ".join(cells) + f" | **{np.median(ours[(n, 256)]) / base:.0f}x** |")
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_write:
-        update_section("env_throughput", text)
+    publish("env_throughput", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import multiprocessing as mp
 import pathlib
 
 import numpy as np
-from results_md import machine, update_section
+from results_md import machine, publish
 
 MODES = ("agent", "joint")
 
@@ -99,10 +99,7 @@ def main() -> None:
         f"joint {wall['joint']:.0f} s (agent mode recomputes per-agent old log-probabilities once per update). "
         f"Verdict: {verdict}.",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_write:
-        update_section("ratio_mode", text)
+    publish("ratio_mode", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":

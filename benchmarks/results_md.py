@@ -28,3 +28,11 @@ def update_section(name: str, body: str) -> None:
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
     RESULTS.write_text(text)
+
+
+def publish(name: str, lines: list[str], write: bool = True) -> None:
+    """Print a benchmark's section and, unless ``write`` is False, store it in RESULTS.md."""
+    text = "\n".join(lines)
+    print(text)
+    if write:
+        update_section(name, text)

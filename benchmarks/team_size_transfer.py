@@ -12,7 +12,7 @@ import argparse
 import pathlib
 
 import torch as th
-from results_md import machine, update_section
+from results_md import machine, publish
 
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark
@@ -56,10 +56,7 @@ def main() -> None:
             welch_mark(getattr(results["macd"], m), getattr(results["transfer"], m), HIGHER_IS_BETTER[m]) for m in METRICS
         )
         lines.append(f"| {n} | " + " | ".join(cells) + f" | {marks} |")
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_write:
-        update_section("team_size_transfer", text)
+    publish("team_size_transfer", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":

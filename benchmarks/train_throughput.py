@@ -17,7 +17,7 @@ import time
 import numpy as np
 import torch as th
 import yaml
-from results_md import machine, update_section
+from results_md import machine, publish
 from stable_baselines3 import PPO
 
 from sb3_macd import MACDPPO, make_vec_env
@@ -80,10 +80,7 @@ def main() -> None:
             + " | ".join(f"{med[p]:,.0f}" for p in POLICIES)
             + f" | {med['mlp'] / med['cdn']:.2f}x | {med['mlp'] / med['cdn-h32']:.2f}x |"
         )
-    text = "\n".join(lines)
-    print(text)
-    if not args.no_write:
-        update_section("train_throughput", text)
+    publish("train_throughput", lines, write=not args.no_write)
 
 
 if __name__ == "__main__":
