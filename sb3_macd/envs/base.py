@@ -231,8 +231,3 @@ class Scenario:
                 **{key: value[b].item() if np.ndim(value[b]) == 0 else value[b].copy() for key, value in extra.items()},
             }
         return StepResult(self.observe(), self.communication(), rewards, terminated, truncated, infos)
-
-    @classmethod
-    def observation_width(cls, **kwargs: Any) -> int:
-        """Width ``D`` of one agent's observation for these scenario kwargs."""
-        return cls(n_envs=1, **kwargs).obs_dim

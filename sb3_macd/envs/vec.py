@@ -44,7 +44,6 @@ class MultiAgentVecEnv(VecEnv):
         observation_space, action_space = joint_spaces(scenario.n_agents, scenario.obs_dim)
         super().__init__(scenario.n_envs, observation_space, action_space)
         self._actions: np.ndarray | None = None
-        self._last_kept_edges: np.ndarray | None = None
 
     # -- SB3 VecEnv API ----------------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
