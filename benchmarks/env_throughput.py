@@ -12,7 +12,6 @@ several timed repeats.
 
 from __future__ import annotations
 
-import argparse
 import os
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -22,7 +21,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
-from results_md import machine, publish  # noqa: E402
+from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 TEAM_SIZES = (6, 15, 20, 29)
 BATCHES = (1, 16, 64, 256)
@@ -57,9 +56,8 @@ def time_mpe2(n_agents: int, seconds: float) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--quick", action="store_true", help="1 repeat of 0.5 s each")
-    parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
     repeats, seconds = (1, 0.5) if args.quick else (5, 1.0)
     ours = {(n, b): [] for n in TEAM_SIZES for b in BATCHES}

@@ -12,14 +12,13 @@ benchmarks/RESULTS.md. Run folders go to ``runs/ratio_mode/``.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import multiprocessing as mp
 import pathlib
 
 import numpy as np
-from results_md import machine, publish
+from results_md import benchmark_parser, machine, publish
 
 MODES = ("agent", "joint")
 
@@ -40,12 +39,11 @@ def run(args: tuple[str, int, int, int, str]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--timesteps", type=int, default=500_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--eval-freq", type=int, default=50_000)
     parser.add_argument("--out", default="runs/ratio_mode")
-    parser.add_argument("--no-write", action="store_true")
     parser.add_argument("--report-only", action="store_true", help="rebuild the table from the run folders in --out")
     args = parser.parse_args()
     jobs = [(mode, seed, args.timesteps, args.eval_freq, args.out) for seed in args.seeds for mode in MODES]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import pathlib
 import platform
 
@@ -16,6 +17,13 @@ def machine() -> str:
 
     cpu = platform.processor() or platform.machine()
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def benchmark_parser(doc: str | None) -> argparse.ArgumentParser:
+    """The command line every benchmark shares: its docstring as help, and ``--no-write`` to print only."""
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--no-write", action="store_true", help="print the section, leave RESULTS.md as it is")
+    return parser
 
 
 def update_section(name: str, body: str) -> None:

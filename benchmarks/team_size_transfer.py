@@ -8,11 +8,10 @@ Welch's t-test per N (marks in the order success/steps/reward). Writes benchmark
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 
 import torch as th
-from results_md import machine, publish
+from results_md import benchmark_parser, machine, publish
 
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark
@@ -21,9 +20,8 @@ MODELS = pathlib.Path(__file__).resolve().parent.parent / "models"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     th.set_num_threads(2)
     lines = [

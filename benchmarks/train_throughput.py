@@ -11,13 +11,12 @@ and each figure is the median over repeats of timed ``learn()`` calls after a wa
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import torch as th
 import yaml
-from results_md import machine, publish
+from results_md import benchmark_parser, machine, publish
 from stable_baselines3 import PPO
 
 from sb3_macd import MACDPPO, make_vec_env
@@ -42,9 +41,8 @@ def build(policy: str, n_agents: int, config: dict):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     th.set_num_threads(2)
     config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())

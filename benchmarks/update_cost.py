@@ -13,13 +13,12 @@ lines say what the iteration would cost if MACD-RL's products ran at the MLP's o
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import torch as th
 import yaml
-from results_md import machine, publish
+from results_md import benchmark_parser, machine, publish
 from torch.utils.flop_counter import FlopCounterMode
 from train_throughput import build
 
@@ -48,9 +47,8 @@ def timed(model, repeats: int) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-write", action="store_true")
     args = parser.parse_args()
     th.set_num_threads(2)
     config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
