@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_macd import MACDPPO, joint_agents_v0, parallel_env
+from sb3_macd import MACDPPO, joint_agents_v0, make_vec_env, parallel_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, welch_mark
-from sb3_macd.training import TrainingMonitor, load_scenario_config
+from sb3_macd.training import CONFIG_DIR, METHODS, TrainingMonitor, build_model, load_config, load_scenario_config
 
 TINY = {
     "env": "navigation",
@@ -223,3 +223,12 @@ def test_coverage_bonus_adds_the_covered_fraction_every_step():
         from sb3_macd.training import DEFAULTS, validate_config
 
         validate_config({**DEFAULTS, "env": "predator_prey", "coverage_bonus": 1.0})
+
+
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_config_loads_and_builds_its_model(path, tmp_path):
+    config = load_config(path)
+    env = make_vec_env(config["env"], 2, seed=0, **config["env_kwargs"])
+    model = build_model(config, env, tmp_path)
+    assert model.policy.comm_mode == METHODS[config["method"]]
+    assert model.n_steps == config["algo_kwargs"]["n_steps"]

@@ -6,7 +6,7 @@ env_kwargs:
 method: macd
 seed: 0
 n_envs: 32
-total_timesteps: 5000000
+total_timesteps: 8000000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
