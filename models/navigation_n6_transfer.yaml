@@ -4,7 +4,7 @@ env_kwargs:
 method: transfer
 seed: 0
 n_envs: 32
-total_timesteps: 5000000
+total_timesteps: 3500000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
@@ -15,11 +15,11 @@ algo_kwargs:
   n_steps: 128
   batch_size: 1024
   n_epochs: 10
-  learning_rate: 0.0005
-  gamma: 0.99
+  learning_rate: lin_3.0e-4
+  gamma: 0.97
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.005
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
@@ -27,9 +27,7 @@ algo_kwargs:
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
-curriculum:
-- 3
-- 6
+curriculum: null
 curriculum_threshold: 0.8
 normalize_reward: true
 success_bonus: 10.0
