@@ -1,0 +1,36 @@
+# Navigation N=6, MACD-RL at hidden width 32 (benchmarks/width_learning.py): navigation_macd.yaml otherwise.
+# rl-zoo3 style: every key here overrides sb3_macd.training.DEFAULTS; flags of train.py override this file.
+env: navigation
+env_kwargs:
+  n_agents: 6
+method: macd
+seed: 0
+n_envs: 32
+total_timesteps: 8000000
+policy_kwargs:
+  hidden_dim: 32
+  cognition_dim: 16
+  n_heads: 4
+  n_hops: 2
+  tau: 1.0
+algo_kwargs:
+  n_steps: 128
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 5.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  cd_coef: 0.05
+  ratio_mode: joint
+eval_freq: 100000
+eval_episodes: 50
+checkpoint_freq: 250000
+curriculum: [3, 6]  # TRANSFER-style: N=3 until 80% evaluation success, then N=6
+curriculum_threshold: 0.8
+normalize_reward: true
+success_bonus: 10.0
+torch_threads: 2
