@@ -20,11 +20,9 @@ import torch as th
 import yaml
 from results_md import benchmark_parser, machine, publish
 from torch.utils.flop_counter import FlopCounterMode
-from train_throughput import build
+from train_throughput import POLICIES, build
 
 from sb3_macd.training import CONFIG_DIR
-
-POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32")
 
 
 def timed(model, repeats: int) -> tuple[float, float]:

@@ -225,7 +225,12 @@ def test_coverage_bonus_adds_the_covered_fraction_every_step():
         validate_config({**DEFAULTS, "env": "predator_prey", "coverage_bonus": 1.0})
 
 
-@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.stem)
+BENCHMARK_CONFIGS = CONFIG_DIR.parents[1] / "benchmarks"
+
+
+@pytest.mark.parametrize(
+    "path", sorted([*CONFIG_DIR.glob("*.yaml"), *BENCHMARK_CONFIGS.glob("*/*.yaml")]), ids=lambda p: p.stem
+)
 def test_every_shipped_config_loads_and_builds_its_model(path, tmp_path):
     config = load_config(path)
     env = make_vec_env(config["env"], 2, seed=0, **config["env_kwargs"])
