@@ -1,6 +1,6 @@
 """Per-agent vs joint ratio clipping in MACDPPO: which learns faster on navigation N = 6?
 
-    python benchmarks/ratio_mode.py --timesteps 500000 --seeds 0 1
+    python benchmarks/ratio_mode.py --timesteps 1000000 --eval-freq 100000 --seeds 0 1 2
 
 Trains MACD-RL with ``sb3_macd/configs/navigation_macd.yaml`` twice per seed, ``ratio_mode="agent"``
 (each agent's ratio clipped separately, MAPPO-style) and ``"joint"`` (the joint action's ratio, SB3's
@@ -79,23 +79,29 @@ def main() -> None:
             ]
         lines.append(f"| {t:,} | " + " | ".join(cells) + " |")
     final = {m: np.mean([r["reward"] for r in curves[m][points[-1]]]) for m in MODES}
-    area = {m: np.mean([np.mean([r["reward"] for r in curves[m][t]]) for t in points]) for m in MODES}
-    wall = {m: np.mean([curves[m][points[-1]][i]["wall_time"] for i in range(len(curves[m][points[-1]]))]) for m in MODES}
-    # Curves closer than this (mean evaluation reward) are a tie for one or two seeds; wall time decides then.
-    tie = abs(area["agent"] - area["joint"]) < 0.01
+    # Area under each seed's curve (its mean evaluation reward over the points), then mean and spread over seeds.
+    seed_area = {m: [np.mean([curves[m][t][i]["reward"] for t in points]) for i in range(len(args.seeds))] for m in MODES}
+    area = {m: float(np.mean(seed_area[m])) for m in MODES}
+    diff = [a - j for a, j in zip(seed_area["agent"], seed_area["joint"])]  # paired by seed
+    diff_se = float(np.std(diff, ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
+    wall = {m: np.mean([row["wall_time"] for row in curves[m][points[-1]]]) for m in MODES}
+    # A tie: the paired difference is within two standard errors (or under 0.01 with one seed); wall time decides.
+    tie = abs(area["agent"] - area["joint"]) < max(0.01, 2 * diff_se)
     better = min(MODES, key=lambda m: wall[m]) if tie else max(MODES, key=lambda m: area[m])
     verdict = (
-        f"the curves tie per sample (difference {abs(area['agent'] - area['joint']):.3f} < 0.01), so the cheaper "
-        f"update wins: **{better}**"
+        f"the curves tie per sample (agent - joint = {area['agent'] - area['joint']:+.3f}, within "
+        f"max(0.01, 2 x its standard error {diff_se:.3f})), so the cheaper update wins: **{better}**"
         if tie
-        else f"**{better}** learns faster per sample"
+        else f"**{better}** learns faster per sample (agent - joint = {area['agent'] - area['joint']:+.3f}, "
+        f"standard error {diff_se:.3f})"
     )
+    per_seed = ", ".join(f"seed {s}: {a:.3f} / {j:.3f}" for s, a, j in zip(args.seeds, seed_area["agent"], seed_area["joint"]))
     lines += [
         "",
-        f"Mean evaluation reward over the curve: agent {area['agent']:.3f}, joint {area['joint']:.3f}; at the end: agent "
-        f"{final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last point: agent {wall['agent']:.0f} s, "
-        f"joint {wall['joint']:.0f} s (agent mode recomputes per-agent old log-probabilities once per update). "
-        f"Verdict: {verdict}.",
+        f"Mean evaluation reward over the curve (agent / joint): {per_seed}; mean agent {area['agent']:.3f}, joint "
+        f"{area['joint']:.3f}. At the end: agent {final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last "
+        f"point: agent {wall['agent']:.0f} s, joint {wall['joint']:.0f} s (agent mode recomputes per-agent old "
+        f"log-probabilities once per update). Verdict: {verdict}.",
     ]
     publish("ratio_mode", lines, write=not args.no_write)
 

@@ -3,8 +3,8 @@
     python benchmarks/train_throughput.py           # writes benchmarks/RESULTS.md
     python benchmarks/train_throughput.py --quick
 
-MACDPPO with ``comm="cdn"`` (MACD-RL), ``"range"`` (TRANSFER) and ``"none"``, and SB3's plain PPO with
-``MultiInputPolicy`` (MLP over the flattened joint observation), on navigation at N = 6 and 29, 2 torch
+MACDPPO with ``comm="cdn"`` (MACD-RL), ``"range"`` (TRANSFER) and ``"none"``, the ``VARIANTS`` below, and SB3's
+plain PPO with ``MultiInputPolicy`` (MLP over the flattened joint observation), on navigation at N = 6 and 29, 2 torch
 threads, with the PPO settings of ``sb3_macd/configs/navigation_macd.yaml``. Configurations are interleaved
 and each figure is the median over repeats of timed ``learn()`` calls after a warm-up.
 """
@@ -22,7 +22,10 @@ from stable_baselines3 import PPO
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.training import CONFIG_DIR
 
-POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32")  # cdn-h32: MACD-RL with hidden_dim 32, for the trade-off
+POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32", "floor")
+# Variants beside the comm modes: MACD-RL at hidden 32 (the width trade-off), and the floor of any policy that
+# shares its networks across agents: the per-agent encoder, actor head and pooled critic alone, no communication.
+VARIANTS = {"cdn-h32": dict(comm="cdn", hidden_dim=32), "floor": dict(comm="none", n_hops=0)}
 
 
 # At N = 29 one iteration of 32 envs takes minutes for the attention policies; 8 envs keep the run short.
@@ -34,9 +37,7 @@ def build(policy: str, n_agents: int, config: dict):
     algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
     if policy == "mlp":
         return PPO("MultiInputPolicy", env, seed=0, **algo)
-    policy_kwargs = {**config["policy_kwargs"], "comm": policy}
-    if policy == "cdn-h32":
-        policy_kwargs.update(comm="cdn", hidden_dim=32)
+    policy_kwargs = {**config["policy_kwargs"], "comm": policy, **VARIANTS.get(policy, {})}
     return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=policy_kwargs, **config["algo_kwargs"])
 
 
@@ -68,15 +69,16 @@ def main() -> None:
         f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "
         f"{config['policy_kwargs']['n_heads']} heads, {config['policy_kwargs']['n_hops']} hops.",
         "",
-        "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) | MLP / cdn-h32 |",
-        "|---|" + "---|" * len(POLICIES) + "---|---|",
+        "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) | MLP / cdn-h32 | MLP / floor |",
+        "|---|" + "---|" * len(POLICIES) + "---|---|---|",
     ]
     for n in (6, 29):
         med = {p: float(np.median(fps[(p, n)])) for p in POLICIES}
         lines.append(
             f"| {n} | "
             + " | ".join(f"{med[p]:,.0f}" for p in POLICIES)
-            + f" | {med['mlp'] / med['cdn']:.2f}x | {med['mlp'] / med['cdn-h32']:.2f}x |"
+            + "".join(f" | {med['mlp'] / med[p]:.2f}x" for p in ("cdn", "cdn-h32", "floor"))
+            + " |"
         )
     publish("train_throughput", lines, write=not args.no_write)
 

@@ -81,7 +81,7 @@ def main() -> None:
     mlp_iter = sum(times["mlp"])
     mlp_rate = flops["mlp"] / times["mlp"][1]
     lines.append("")
-    for name in ("cdn", "cdn-h32"):
+    for name in ("cdn", "cdn-h32", "floor"):
         at_mlp_rate = times[name][0] + flops[name] / mlp_rate
         lines.append(
             f"- {name}: iteration {sum(times[name]):.2f} s vs MLP {mlp_iter:.2f} s ({sum(times[name]) / mlp_iter:.2f}x); "
