@@ -133,7 +133,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
                 edges = th.ones_like(comm)
             else:
                 edges = eye.expand_as(comm)
-        states, attention = self.scn(nodes, edges)
+        states, attention = self.scn(nodes, None if self.comm == "none" else edges)
         return CommOutput(states, edges, attention, cdn_out)
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:

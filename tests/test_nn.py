@@ -107,6 +107,18 @@ def test_attention_is_equation_13_on_the_kept_set():
             th.testing.assert_close(attention[0, head, i], th.softmax(e, -1))
 
 
+def test_self_only_hop_equals_the_identity_mask():
+    th.manual_seed(0)
+    hop = GraphAttentionHop(8, n_heads=2)
+    h = th.randn(3, 4, 8, requires_grad=True)
+    out, attention = hop(h, th.eye(4).expand(3, 4, 4))
+    grad = th.autograd.grad(out.square().sum(), h)[0]
+    out_self, attention_self = hop(h, None)
+    th.testing.assert_close(out_self, out)
+    th.testing.assert_close(attention_self, attention)
+    th.testing.assert_close(th.autograd.grad(out_self.square().sum(), h)[0], grad)
+
+
 def test_heads_must_divide_hidden_size():
     with pytest.raises(ValueError, match="divisible"):
         GraphAttentionHop(10, n_heads=4)

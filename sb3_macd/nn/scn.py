@@ -48,13 +48,18 @@ class GraphAttentionHop(nn.Module):
         nn.init.xavier_uniform_(self.att_src)
         self.norm = nn.LayerNorm(dim)
 
-    def forward(self, h: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    def forward(self, h: th.Tensor, mask: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
         """
         :param h: node features, shape ``(B, N, dim)``
-        :param mask: kept edges ``mask[b, i, j]`` (i receives from j), diagonal 1, shape ``(B, N, N)``
+        :param mask: kept edges ``mask[b, i, j]`` (i receives from j), diagonal 1, shape ``(B, N, N)``;
+            ``None`` for self-loops only (no communication)
         :return: new features ``(B, N, dim)`` and attention ``(B, heads, N, N)``
         """
         bsz, n, dim = h.shape
+        if mask is None:
+            # A softmax over the agent itself alone is 1, so the message is its own W h: same result, no scores.
+            eye = th.eye(n, dtype=h.dtype, device=h.device)
+            return self.norm(h + F.elu(self.proj(h))), eye.expand(bsz, self.n_heads, n, n)
         z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
         score_dst = (z * self.att_dst).sum(-1)  # (B, N, heads): receiver i
         score_src = (z * self.att_src).sum(-1)  # (B, N, heads): sender j
@@ -82,8 +87,11 @@ class SoftCommunicationNetwork(nn.Module):
             raise ValueError(f"n_hops must be >= 0, got {n_hops}")
         self.hops = nn.ModuleList(GraphAttentionHop(dim, n_heads) for _ in range(n_hops))
 
-    def forward(self, h: th.Tensor, mask: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
-        """Return the final node features and every hop's attention ``(B, heads, N, N)``."""
+    def forward(self, h: th.Tensor, mask: th.Tensor | None) -> tuple[th.Tensor, list[th.Tensor]]:
+        """Return the final node features and every hop's attention ``(B, heads, N, N)``.
+
+        ``mask`` is the kept-edge mask of :meth:`GraphAttentionHop.forward`, ``None`` for self-loops only.
+        """
         attentions = []
         for hop in self.hops:
             h, attention = hop(h, mask)
