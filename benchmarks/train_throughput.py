@@ -26,6 +26,10 @@ POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32", "floor")
 # Variants beside the comm modes: MACD-RL at hidden 32 (the width trade-off), and the floor of any policy that
 # shares its networks across agents: the per-agent encoder, actor head and pooled critic alone, no communication.
 VARIANTS = {"cdn-h32": dict(comm="cdn", hidden_dim=32), "floor": dict(comm="none", n_hops=0)}
+LEGEND = [
+    "`none`: the same network with self-loops only. `floor`: `none` with 0 hops, i.e. the per-agent encoder, actor",
+    "head and pooled critic alone, what any policy that shares its networks across agents costs at least.",
+]
 
 
 # At N = 29 one iteration of 32 envs takes minutes for the attention policies; 8 envs keep the run short.
@@ -68,6 +72,7 @@ def main() -> None:
         f"PPO settings from `navigation_macd.yaml`: {config['n_envs']} envs (8 at N=29) x {algo['n_steps']} steps, minibatch "
         f"{algo['batch_size']}, {algo['n_epochs']} epochs; policy hidden {config['policy_kwargs']['hidden_dim']}, "
         f"{config['policy_kwargs']['n_heads']} heads, {config['policy_kwargs']['n_hops']} hops.",
+        *LEGEND,
         "",
         "| N | " + " | ".join(POLICIES) + " | MLP / MACD (cdn) | MLP / cdn-h32 | MLP / floor |",
         "|---|" + "---|" * len(POLICIES) + "---|---|---|",

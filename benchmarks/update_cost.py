@@ -20,7 +20,7 @@ import torch as th
 import yaml
 from results_md import benchmark_parser, machine, publish
 from torch.utils.flop_counter import FlopCounterMode
-from train_throughput import POLICIES, build
+from train_throughput import LEGEND, POLICIES, build
 
 from sb3_macd.training import CONFIG_DIR
 
@@ -68,6 +68,7 @@ def main() -> None:
         f"{config['algo_kwargs']['n_steps']} steps, minibatch {config['algo_kwargs']['batch_size']}, "
         f"{config['algo_kwargs']['n_epochs']} epochs), 2 torch threads, median of {args.repeats} iterations, on {machine()}.",
         "Matmul GFLOP: forward + backward matrix products of one `train()`, counted by `torch.utils.flop_counter`.",
+        *LEGEND,
         "",
         "| policy | rollout s/iter | update s/iter | update matmul GFLOP | GFLOP vs MLP | achieved GFLOP/s |",
         "|---|---|---|---|---|---|",
@@ -87,6 +88,12 @@ def main() -> None:
             f"- {name}: iteration {sum(times[name]):.2f} s vs MLP {mlp_iter:.2f} s ({sum(times[name]) / mlp_iter:.2f}x); "
             f"with its update at the MLP's FLOP rate, {at_mlp_rate:.2f} s ({at_mlp_rate / mlp_iter:.2f}x)."
         )
+    budget = 2.5 * mlp_iter - times["cdn"][0]
+    lines.append(
+        f"- Within 2.5x of the MLP, MACD-RL's update could take at most {budget:.2f} s per iteration (2.5 x the MLP's "
+        f"iteration minus MACD-RL's rollout). Without attention and CDN (`none`) the update takes {times['none'][1]:.2f} s, "
+        f"with the per-agent networks alone (`floor`) {times['floor'][1]:.2f} s."
+    )
     publish("update_cost", lines, write=not args.no_write)
 
 

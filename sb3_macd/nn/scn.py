@@ -61,16 +61,22 @@ class GraphAttentionHop(nn.Module):
             eye = th.eye(n, dtype=h.dtype, device=h.device)
             return self.norm(h + F.elu(self.proj(h))), eye.expand(bsz, self.n_heads, n, n)
         z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
-        score_dst = (z * self.att_dst).sum(-1)  # (B, N, heads): receiver i
-        score_src = (z * self.att_src).sum(-1)  # (B, N, heads): sender j
+        # a . (W h) = (a W) h: both halves of every head's score from one narrow product with h.
+        scores = F.linear(h, self.score_weight())
+        score_dst, score_src = scores[..., : self.n_heads], scores[..., self.n_heads :]  # (B, N, heads): i, j
         # Scores laid out (B, i, j, heads): receiver i, sender j.
         e = F.leaky_relu(score_dst.unsqueeze(2) + score_src.unsqueeze(1), self.negative_slope)
         # softmax over every j, then keep only the kept edges and renormalise: exactly the softmax over kept
         # neighbours (eq. 13), with gradients reaching the mask (and through it the edge selector).
         weights = th.softmax(e, dim=2) * mask.unsqueeze(-1)
         attention = weights / weights.sum(2, keepdim=True).clamp_min(1e-30)
-        out = self.norm(h + F.elu(aggregate(attention, z)))
+        out = self.norm(h + F.elu(aggregate(attention, z), inplace=True))
         return out, attention.permute(0, 3, 1, 2)
+
+    def score_weight(self) -> th.Tensor:
+        """``(2 heads, dim)``: rows ``a_dst[m] W_m`` then ``a_src[m] W_m``, with ``W_m`` head m's rows of W."""
+        w = self.proj.weight.view(self.n_heads, self.head_dim, -1)
+        return th.cat([th.einsum("md,mdk->mk", self.att_dst, w), th.einsum("md,mdk->mk", self.att_src, w)])
 
 
 class SoftCommunicationNetwork(nn.Module):
