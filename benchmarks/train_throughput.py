@@ -48,10 +48,11 @@ def build(policy: str, n_agents: int, config: dict):
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--repeats", type=int, default=7, help="timed iterations per configuration (median)")
     args = parser.parse_args()
     th.set_num_threads(2)
     config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
-    repeats, iters = (1, 1) if args.quick else (3, 1)
+    repeats, iters = (1, 1) if args.quick else (args.repeats, 1)
     fps = {(p, n): [] for p in POLICIES for n in (6, 29)}
     models, steps_per_iter = {}, {}
     for key in fps:
