@@ -8,6 +8,22 @@
 #include <math.h>
 #include <string.h>
 #include <stdlib.h>
+/* Receiver and sender halves of every head's score for one graph: sd[i, k] = a_dst[k] . z_ik, ss likewise. */
+static inline void scores(int N, int H, int D, const float *zb, const float *a_dst, const float *a_src, float *sd,
+                          float *ss) {
+    const int F = H * D;
+    for (int i = 0; i < N; i++)
+        for (int k = 0; k < H; k++) {
+            float d = 0, s = 0;
+            for (int c = 0; c < D; c++) {
+                d += zb[i * F + k * D + c] * a_dst[k * D + c];
+                s += zb[i * F + k * D + c] * a_src[k * D + c];
+            }
+            sd[i * H + k] = d;
+            ss[i * H + k] = s;
+        }
+}
+
 /* z: (B, N, H*D); mask: (B, N, N); a_dst, a_src: (H, D). Out: agg (B, N, H*D); att and q = att before the mask
    (B, H, N, N). */
 void attention_forward(int B, int N, int H, int D, const float *z, const float *mask, const float *a_dst,
@@ -20,12 +36,7 @@ void attention_forward(int B, int N, int H, int D, const float *z, const float *
         const float *mb = mask + (long)b * N * N;
         float *ab = agg + (long)b * N * F;
         memset(ab, 0, sizeof(float) * N * F);
-        for (int i = 0; i < N; i++)
-            for (int k = 0; k < H; k++) {
-                float d = 0, s = 0;
-                for (int c = 0; c < D; c++) { d += zb[i * F + k * D + c] * a_dst[k * D + c]; s += zb[i * F + k * D + c] * a_src[k * D + c]; }
-                sd[i * H + k] = d; ss[i * H + k] = s;
-            }
+        scores(N, H, D, zb, a_dst, a_src, sd, ss);
         for (int k = 0; k < H; k++) {
             float *qb = q + (((long)b * H + k) * N) * N;
             float *tb = att + (((long)b * H + k) * N) * N;
@@ -71,12 +82,7 @@ void attention_backward(int B, int N, int H, int D, const float *g_agg, const fl
         memset(gmb, 0, sizeof(float) * N * N);
         memset(gsd, 0, sizeof(float) * N * H);
         memset(gss, 0, sizeof(float) * N * H);
-        for (int i = 0; i < N; i++)
-            for (int k = 0; k < H; k++) {
-                float d = 0, s = 0;
-                for (int c = 0; c < D; c++) { d += zb[i * F + k * D + c] * a_dst[k * D + c]; s += zb[i * F + k * D + c] * a_src[k * D + c]; }
-                sd[i * H + k] = d; ss[i * H + k] = s;
-            }
+        scores(N, H, D, zb, a_dst, a_src, sd, ss);
         for (int k = 0; k < H; k++) {
             const float *qb = q + (((long)b * H + k) * N) * N;
             const float *tb = att + (((long)b * H + k) * N) * N;
