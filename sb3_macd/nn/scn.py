@@ -59,7 +59,7 @@ class GraphAttentionHop(nn.Module):
         if mask is None:
             # A softmax over the agent itself alone is 1, so the message is its own W h: same result, no scores.
             eye = th.eye(n, dtype=h.dtype, device=h.device)
-            return self.norm(h + F.elu(self.proj(h))), eye.expand(bsz, self.n_heads, n, n)
+            return self.norm(h + F.elu(self.proj(h), inplace=True)), eye.expand(bsz, self.n_heads, n, n)
         z = self.proj(h).view(bsz, n, self.n_heads, self.head_dim)
         # a . (W h) = (a W) h: both halves of every head's score from one narrow product with h.
         scores = F.linear(h, self.score_weight())
