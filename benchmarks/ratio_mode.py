@@ -1,4 +1,4 @@
-"""Per-agent vs joint ratio clipping in MACDPPO: which learns faster on navigation N = 6?
+"""Per-agent vs joint ratio clipping in MACDPPO: which learns faster on navigation N = 6 (or ``--n-agents``)?
 
     python benchmarks/ratio_mode.py --timesteps 1000000 --eval-freq 100000 --seeds 0 1 2
 
@@ -23,13 +23,13 @@ from results_md import benchmark_parser, machine, publish
 MODES = ("agent", "joint")
 
 
-def run(args: tuple[str, int, int, int, str]) -> str:
-    mode, seed, timesteps, eval_freq, out = args
+def run(args: tuple[str, int, int, int, int, str]) -> str:
+    mode, seed, n_agents, timesteps, eval_freq, out = args
     from sb3_macd.training import load_config, train
 
     config = copy.deepcopy(load_config(env="navigation", method="macd"))
     config.update(seed=seed, total_timesteps=timesteps, eval_freq=eval_freq, checkpoint_freq=timesteps, torch_threads=1)
-    config.update(curriculum=None, env_kwargs={**config["env_kwargs"], "n_agents": 6})  # N = 6 throughout
+    config.update(curriculum=None, env_kwargs={**config["env_kwargs"], "n_agents": n_agents})  # one N throughout
     config["algo_kwargs"]["ratio_mode"] = mode
     run_dir = pathlib.Path(out) / f"{mode}_s{seed}"
     if (run_dir / "evaluations.jsonl").exists():
@@ -43,10 +43,11 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=500_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--eval-freq", type=int, default=50_000)
+    parser.add_argument("--n-agents", type=int, default=6, help="team size (a section of its own unless 6)")
     parser.add_argument("--out", default="runs/ratio_mode")
     parser.add_argument("--report-only", action="store_true", help="rebuild the table from the run folders in --out")
     args = parser.parse_args()
-    jobs = [(mode, seed, args.timesteps, args.eval_freq, args.out) for seed in args.seeds for mode in MODES]
+    jobs = [(mode, seed, args.n_agents, args.timesteps, args.eval_freq, args.out) for seed in args.seeds for mode in MODES]
     if args.report_only:
         run_dirs = [str(pathlib.Path(args.out) / f"{mode}_s{seed}") for mode, seed, *_ in jobs]
     else:
@@ -59,9 +60,11 @@ def main() -> None:
             curves[mode].setdefault(row["timesteps"] // args.eval_freq * args.eval_freq, []).append(row)
     points = sorted(set(curves["agent"]) & set(curves["joint"]))
     lines = [
-        "## Per-agent vs joint ratio clipping (`benchmarks/ratio_mode.py`)",
+        "## Per-agent vs joint ratio clipping (`benchmarks/ratio_mode.py`"
+        + ("" if args.n_agents == 6 else f" --n-agents {args.n_agents}")
+        + ")",
         "",
-        f"MACD-RL on navigation N=6 with `navigation_macd.yaml`, seeds {args.seeds}, evaluation during training",
+        f"MACD-RL on navigation N={args.n_agents} with `navigation_macd.yaml`, seeds {args.seeds}, evaluation during training",
         "(deterministic, 50 episodes on validation seeds) at each point; mean over seeds. Both modes ran side by side,",
         f"one torch thread each, on {machine()}.",
         "",
@@ -103,7 +106,8 @@ def main() -> None:
         f"point: agent {wall['agent']:.0f} s, joint {wall['joint']:.0f} s (agent mode recomputes per-agent old "
         f"log-probabilities once per update). Verdict: {verdict}.",
     ]
-    publish("ratio_mode", lines, write=not args.no_write)
+    section = "ratio_mode" if args.n_agents == 6 else f"ratio_mode_n{args.n_agents}"
+    publish(section, lines, write=not args.no_write)
 
 
 if __name__ == "__main__":
