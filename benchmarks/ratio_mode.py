@@ -85,6 +85,7 @@ def main() -> None:
     # Area under each seed's curve (its mean evaluation reward over the points), then mean and spread over seeds.
     seed_area = {m: [np.mean([curves[m][t][i]["reward"] for t in points]) for i in range(len(args.seeds))] for m in MODES}
     area = {m: float(np.mean(seed_area[m])) for m in MODES}
+    success = {m: 100 * np.mean([r["success"] for t in points for r in curves[m][t]]) for m in MODES}
     diff = [a - j for a, j in zip(seed_area["agent"], seed_area["joint"])]  # paired by seed
     diff_se = float(np.std(diff, ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
     wall = {m: np.mean([row["wall_time"] for row in curves[m][points[-1]]]) for m in MODES}
@@ -102,7 +103,8 @@ def main() -> None:
     lines += [
         "",
         f"Mean evaluation reward over the curve (agent / joint): {per_seed}; mean agent {area['agent']:.3f}, joint "
-        f"{area['joint']:.3f}. At the end: agent {final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last "
+        f"{area['joint']:.3f}. Mean success over the curve: agent {success['agent']:.1f}%, joint {success['joint']:.1f}%. "
+        f"At the end: agent {final['agent']:.3f}, joint {final['joint']:.3f}. Wall time to the last "
         f"point: agent {wall['agent']:.0f} s, joint {wall['joint']:.0f} s (agent mode recomputes per-agent old "
         f"log-probabilities once per update). Verdict: {verdict}.",
     ]
