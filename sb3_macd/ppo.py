@@ -30,9 +30,9 @@ class MACDPPO(PPO):
 
     :param ratio_mode: ``"agent"`` clips each agent's probability ratio separately against the shared team
         advantage and averages the clipped objectives (as MAPPO); ``"joint"`` clips the ratio of the joint
-        action's probability (SB3's behaviour for MultiDiscrete), the default: on navigation N=6 it had the
-        higher learning curve in each of 3 seeds over 1M steps, and its updates are cheaper
-        (benchmarks/RESULTS.md, ``ratio_mode.py``).
+        action's probability (SB3's behaviour for MultiDiscrete), the default: on navigation it had the higher
+        learning curve in each of 3 seeds at N=6 (1M steps) and at N=3 (500k, where it also reached success
+        sooner), and its updates are cheaper (benchmarks/RESULTS.md, ``ratio_mode.py``).
         In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
         with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
