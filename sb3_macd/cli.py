@@ -133,6 +133,10 @@ Columns (per model, over --episodes episodes on seeds that training never uses, 
            matched landmark; predator-prey, every prey captured
   steps    episode length: steps until success, or the time limit
   reward   the team's mean per-agent reward per step, averaged over the episode's steps
+  messages     kept neighbours per agent per step (self excluded), mean over episodes: how much the
+               agents communicate (MACD-RL keeps a subset of the candidates, TRANSFER keeps them all)
+  candidates   agents within communication range per agent per step (self excluded), mean over episodes
+  kept fraction  all messages over all candidates
   mean/std over episodes; t-test: Welch's two-tailed t-test at 5% of each model against --baseline,
   '+' significantly better, '=' no significant difference, '-' significantly worse
   (in the order success/steps/reward).

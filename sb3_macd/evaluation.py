@@ -5,7 +5,9 @@ Per episode, acting deterministically:
 - **success**: the scenario's success (navigation: every agent within 0.1 of its matched landmark;
   predator-prey: every prey captured), 1 or 0;
 - **steps**: episode length, i.e. steps until success, or the time limit;
-- **reward**: the team's mean per-agent reward per step, averaged over the episode's steps.
+- **reward**: the team's mean per-agent reward per step, averaged over the episode's steps;
+- **messages**: kept neighbours per agent per step (self excluded), the paper's amount of communication;
+- **candidates**: agents within communication range per agent per step (self excluded), what TRANSFER keeps.
 
 A row reports mean and standard deviation over episodes. Episode ``k`` of an evaluation runs on seed
 ``EVAL_SEED + k``; training seeds env ``i`` with ``seed + i`` for small seeds, so the two never meet.
@@ -28,6 +30,8 @@ from sb3_macd.envs.vec import make_vec_env
 
 EVAL_SEED = 1_000_000
 METRICS = ("success", "steps", "reward")
+#: Communication volume per agent per step; NaN for a model whose edges cannot be read (not a MACDPolicy).
+VOLUME = ("messages", "candidates")
 # Which direction is better, for the t-test marks.
 HIGHER_IS_BETTER = {"success": True, "steps": False, "reward": True}
 _MAX_BATCH = 100
@@ -41,15 +45,26 @@ class EpisodeResults:
     success: np.ndarray
     steps: np.ndarray
     reward: np.ndarray
+    messages: np.ndarray | None = None
+    candidates: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        for name in VOLUME:
+            if getattr(self, name) is None:
+                setattr(self, name, np.full(len(self.success), np.nan))
+
     def summary(self) -> dict[str, float]:
-        """Mean and (population) standard deviation of every metric; success as a percentage."""
+        """Mean and (population) standard deviation of every metric; success as a percentage. Also the kept
+        fraction: all messages over all candidates (NaN without candidates)."""
         out: dict[str, float] = {"episodes": len(self.success)}
-        for metric in METRICS:
+        for metric in METRICS + VOLUME:
             values = getattr(self, metric).astype(float) * (100.0 if metric == "success" else 1.0)
             out[f"{metric}_mean"] = float(values.mean())
             out[f"{metric}_std"] = float(values.std())
+        weights = self.steps.astype(float)
+        candidates = float((self.candidates * weights).sum())
+        out["kept_fraction"] = float((self.messages * weights).sum()) / candidates if candidates > 0 else float("nan")
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -57,7 +72,7 @@ class EpisodeResults:
             "name": self.name,
             **self.extra,
             "summary": self.summary(),
-            "episodes": {m: getattr(self, m).tolist() for m in METRICS},
+            "episodes": {m: getattr(self, m).tolist() for m in METRICS + VOLUME},
         }
 
 
@@ -77,22 +92,57 @@ def run_episodes(
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     env_kwargs = dict(env_kwargs or {})
-    success, steps, reward = [], [], []
+    columns: dict[str, list[float]] = {key: [] for key in ("success", "steps", "reward", "messages", "candidates")}
     for start in range(0, episodes, _MAX_BATCH):
         n = min(_MAX_BATCH, episodes - start)
         env = make_vec_env(env_name, n, seed=seed + start, **env_kwargs)
         obs = env.reset()
         finished: dict[int, dict] = {}
+        kept_total, candidates_total = np.zeros(n), np.zeros(n)
         while len(finished) < n:
-            actions, _ = model.predict(obs, deterministic=deterministic)
+            actions, kept, candidates = _act(model, obs, deterministic)
+            running = np.array([b not in finished for b in range(n)])
+            kept_total += kept * running
+            candidates_total += candidates * running
             obs, _, dones, infos = env.step(actions)
             for b in np.flatnonzero(dones):
                 finished.setdefault(int(b), infos[b])
+        n_agents = obs["obs"].shape[1]
         for b in range(n):
-            success.append(finished[b]["success"])
-            steps.append(finished[b]["steps"])
-            reward.append(finished[b]["mean_reward"])
-    return EpisodeResults(name, np.array(success, dtype=bool), np.array(steps), np.array(reward))
+            info = finished[b]
+            columns["success"].append(info["success"])
+            columns["steps"].append(info["steps"])
+            columns["reward"].append(info["mean_reward"])
+            columns["messages"].append(kept_total[b] / (n_agents * info["steps"]))
+            columns["candidates"].append(candidates_total[b] / (n_agents * info["steps"]))
+    arrays = {key: np.array(values, dtype=bool if key == "success" else float) for key, values in columns.items()}
+    arrays["steps"] = np.array(columns["steps"])
+    return EpisodeResults(name, **arrays)
+
+
+def _act(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Actions, and per env the kept and in-range edges summed over agents (self excluded), from one pass.
+
+    The edges come from the policy's own forward pass (a MACDPolicy); for any other model they are NaN.
+    """
+    import torch as th
+
+    from sb3_macd.policies import MACDPolicy
+
+    policy = getattr(model, "policy", None)
+    n = obs["obs"].shape[1]
+    off_diagonal = 1.0 - np.eye(n)
+    candidates = (obs["comm"] * off_diagonal).sum(axis=(1, 2))
+    if not isinstance(policy, MACDPolicy):
+        actions, _ = model.predict(obs, deterministic=deterministic)
+        return actions, np.full(len(candidates), np.nan), candidates
+    policy.set_training_mode(False)
+    with th.no_grad():
+        obs_tensor, _ = policy.obs_to_tensor(obs)
+        distribution, _, comm = policy._run(obs_tensor, deterministic)
+        actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()
+    kept = (comm.edges.cpu().numpy() * off_diagonal).sum(axis=(1, 2))
+    return actions.reshape(len(candidates), -1), kept, candidates
 
 
 def welch_mark(sample: np.ndarray, baseline: np.ndarray, higher_is_better: bool, alpha: float = 0.05) -> str:
@@ -110,11 +160,17 @@ def welch_mark(sample: np.ndarray, baseline: np.ndarray, higher_is_better: bool,
     return "+" if better == higher_is_better else "-"
 
 
+def _number(value: float) -> float | None:
+    """Rounded for tables; NaN (not measured) becomes None: empty in CSV and markdown, null in JSON."""
+    return None if not np.isfinite(value) else round(float(value), 3)
+
+
 def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None = None, fmt: str = "markdown") -> str:
     """The paper's table: one row per model, mean and std of success (%), steps and reward, t-test marks."""
     header = ["model", "episodes"]
     for metric in METRICS:
         header += [f"{metric} mean", f"{metric} std"]
+    header += ["messages", "candidates", "kept fraction"]
     if baseline is not None:
         header += [f"t-test vs {baseline.name} ({'/'.join(METRICS)})"]
     rows = []
@@ -123,6 +179,7 @@ def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None
         row: list[Any] = [result.name, int(s["episodes"])]
         for metric in METRICS:
             row += [round(s[f"{metric}_mean"], 3), round(s[f"{metric}_std"], 3)]
+        row += [_number(s["messages_mean"]), _number(s["candidates_mean"]), _number(s["kept_fraction"])]
         if baseline is not None:
             row.append(
                 " ".join(
@@ -142,5 +199,5 @@ def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None
     if fmt != "markdown":
         raise ValueError(f"format must be markdown, csv or json, got {fmt!r}")
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    lines += ["| " + " | ".join("" if c is None else str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)

@@ -88,6 +88,9 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
     :param n_heads: attention heads
     :param n_hops: communication hops K
     :param tau: Gumbel-Softmax temperature (``"cdn"``)
+    :param edge_fn: the CDN's map f, ``"monotone"`` or ``"mlp"`` (``"cdn"``; see :class:`CognitionDifferenceNetwork`)
+    :param edge_threshold: initial threshold of the monotone f (``"cdn"``)
+    :param kl_norm: normalise the cognition difference by its running in-range mean before f (``"cdn"``)
     """
 
     def __init__(
@@ -99,6 +102,9 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         n_heads: int = 4,
         n_hops: int = 2,
         tau: float = 1.0,
+        edge_fn: str = "monotone",
+        edge_threshold: float = 1.0,
+        kl_norm: bool = True,
     ) -> None:
         check_joint_space(observation_space)
         super().__init__(observation_space, features_dim=hidden_dim)
@@ -108,7 +114,15 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         obs_dim = observation_space["obs"].shape[1]
         self.obs_dim = obs_dim
         if comm == "cdn":
-            self.cdn = CognitionDifferenceNetwork(obs_dim, hidden_dim, cognition_dim, tau=tau)
+            self.cdn = CognitionDifferenceNetwork(
+                obs_dim,
+                hidden_dim,
+                cognition_dim,
+                tau=tau,
+                edge_fn=edge_fn,
+                edge_threshold=edge_threshold,
+                kl_norm=kl_norm,
+            )
             self.node = mlp([hidden_dim + cognition_dim, hidden_dim], last_activation=True)
         else:
             self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
@@ -197,6 +211,10 @@ class MACDPolicy(ActorCriticPolicy):
     :param n_heads: attention heads
     :param n_hops: communication hops
     :param tau: Gumbel-Softmax temperature
+    :param edge_fn: the CDN's map f from cognition difference to keep logit: ``"monotone"`` (non-increasing,
+        learned threshold and slope; the default) or ``"mlp"`` (unconstrained; the first shipped models)
+    :param edge_threshold: initial threshold of the monotone f, in units of the running in-range KL scale
+    :param kl_norm: normalise ``log(1 + KL)`` by its running in-range mean before f
     :param kwargs: the rest of ``ActorCriticPolicy``'s arguments (``ortho_init``, ``optimizer_kwargs``, ...)
     """
 
@@ -211,6 +229,9 @@ class MACDPolicy(ActorCriticPolicy):
         n_heads: int = 4,
         n_hops: int = 2,
         tau: float = 1.0,
+        edge_fn: str = "monotone",
+        edge_threshold: float = 1.0,
+        kl_norm: bool = True,
         **kwargs: Any,
     ) -> None:
         check_joint_space(observation_space)
@@ -222,7 +243,15 @@ class MACDPolicy(ActorCriticPolicy):
         for key in ("features_extractor_class", "net_arch"):
             kwargs.pop(key, None)  # fixed by this policy (present when loading a saved model)
         kwargs["features_extractor_kwargs"] = dict(
-            comm=comm, hidden_dim=hidden_dim, cognition_dim=cognition_dim, n_heads=n_heads, n_hops=n_hops, tau=tau
+            comm=comm,
+            hidden_dim=hidden_dim,
+            cognition_dim=cognition_dim,
+            n_heads=n_heads,
+            n_hops=n_hops,
+            tau=tau,
+            edge_fn=edge_fn,
+            edge_threshold=edge_threshold,
+            kl_norm=kl_norm,
         )
         super().__init__(
             observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs

@@ -36,23 +36,59 @@ class MACDPPO(PPO):
         In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
         with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
+    :param comm_coef: communication cost: this times the expected fraction of in-range candidate edges that
+        the CDN keeps (the mean of the soft keep probabilities ``sigmoid(f)``), added to the loss, as IC3Net,
+        ATOC and I2C price their gates. 0 disables it.
+    :param target_kept_fraction: if set, a Lagrange multiplier ``lambda >= 0`` on the same expected kept
+        fraction holds it near this target: after each update ``lambda += lagrange_lr * (kept - target)``,
+        clipped at 0, and the loss gains ``lambda * kept``. None disables it.
+    :param lagrange_lr: step size of that multiplier per update
+    :param tau_final: if set, the Gumbel temperature anneals linearly from the policy's ``tau`` to this over
+        the training run (a hard straight-through sample keeps with ``sigmoid(f)`` at every temperature, so
+        this changes the filter's gradient only)
     :param kwargs: everything ``stable_baselines3.PPO`` takes
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, "MACDPolicy": MACDPolicy}
 
     def __init__(
-        self, policy: str | type[BasePolicy], env: Any, cd_coef: float = 0.05, ratio_mode: str = "joint", **kwargs: Any
+        self,
+        policy: str | type[BasePolicy],
+        env: Any,
+        cd_coef: float = 0.05,
+        ratio_mode: str = "joint",
+        comm_coef: float = 0.0,
+        target_kept_fraction: float | None = None,
+        lagrange_lr: float = 0.05,
+        tau_final: float | None = None,
+        **kwargs: Any,
     ) -> None:
         if ratio_mode not in RATIO_MODES:
             raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")
-        if cd_coef < 0:
-            raise ValueError(f"cd_coef must be >= 0, got {cd_coef}")
+        for name, value in (("cd_coef", cd_coef), ("comm_coef", comm_coef), ("lagrange_lr", lagrange_lr)):
+            if not value >= 0:
+                raise ValueError(f"{name} must be >= 0, got {value}")
+        if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
+            raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
+        if tau_final is not None and not tau_final > 0:
+            raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
         self.cd_coef = float(cd_coef)
         self.ratio_mode = ratio_mode
+        self.comm_coef = float(comm_coef)
+        self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
+        self.lagrange_lr = float(lagrange_lr)
+        self.tau_final = None if tau_final is None else float(tau_final)
+        #: the Lagrange multiplier of target_kept_fraction (saved with the model, so a resume continues it)
+        self.lagrange_multiplier = 0.0
+        self._tau_initial: float | None = None
         #: what the model was trained on ({"env", "env_kwargs", "method", "stage"}), saved with it; set by train.py
         self.scenario_config: dict[str, Any] | None = None
-        super().__init__(policy, env, **kwargs)
+        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
+        if _is_macd_policy(policy) and policy_kwargs.get("comm", "cdn") == "cdn":
+            # Recorded explicitly, so that load() can tell these models from those saved before f had a choice.
+            policy_kwargs.setdefault("edge_fn", "monotone")
+            policy_kwargs.setdefault("kl_norm", True)
+        super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)
 
     def set_env(self, env: Any, force_reset: bool = True) -> None:
         """SB3's ``set_env``, also accepting another team size N or number of envs (same observation width D)."""
@@ -83,6 +119,8 @@ class MACDPPO(PPO):
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
         clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
         use_cd = policy.comm_mode == "cdn" and self.cd_coef > 0
+        cost = self.comm_coef + (self.lagrange_multiplier if self.target_kept_fraction is not None else 0.0)
+        tau = self._anneal_tau()
 
         # The whole rollout once, then our own minibatches: per-agent clipping needs per-agent old
         # log-probabilities, which SB3's buffer does not keep (it stores the joint one).
@@ -92,7 +130,8 @@ class MACDPPO(PPO):
         old_agent_log_prob = self._agent_log_probs(data.observations, actions) if self.ratio_mode == "agent" else None
 
         logs: dict[str, list[float]] = {
-            k: [] for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree")
+            k: []
+            for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree", "p_keep", "kl", "kl_med")
         }
         approx_kl_divs: list[float] = []
         continue_training = True
@@ -138,6 +177,13 @@ class MACDPPO(PPO):
                     logs["prior"].append(cdn.prior_kl.item())
                     if use_cd:
                         loss = loss + self.cd_coef * cd_loss
+                    expected_kept, kl_mean, kl_median = in_range_statistics(cdn.keep_prob, cdn.kl, obs["comm"])
+                    if cost > 0 and expected_kept is not None:
+                        loss = loss + cost * expected_kept
+                    if expected_kept is not None:
+                        logs["p_keep"].append(expected_kept.item())
+                        logs["kl"].append(kl_mean)
+                        logs["kl_med"].append(kl_median)
                 kept, degree = edge_statistics(evaluated.comm.edges, obs["comm"])
                 logs["kept"].append(kept)
                 logs["degree"].append(degree)
@@ -175,10 +221,36 @@ class MACDPPO(PPO):
             record("train/cd_kl", np.mean(logs["prior"]))
         record("comm/kept_edge_fraction", np.nanmean(logs["kept"]) if np.isfinite(logs["kept"]).any() else 0.0)
         record("comm/mean_degree", np.mean(logs["degree"]))
+        if logs["p_keep"]:
+            expected_kept = float(np.mean(logs["p_keep"]))
+            record("comm/expected_kept_fraction", expected_kept)
+            record("comm/kl_in_range_mean", np.mean(logs["kl"]))
+            record("comm/kl_in_range_median", np.mean(logs["kl_med"]))
+            cdn_module = policy.features_extractor.cdn
+            if cdn_module.kl_norm:
+                record("comm/kl_scale", cdn_module.kl_scale.item())
+            record("comm/tau", tau)
+            if self.target_kept_fraction is not None:
+                step = self.lagrange_lr * (expected_kept - self.target_kept_fraction)
+                self.lagrange_multiplier = max(0.0, self.lagrange_multiplier + step)
+                record("comm/lagrange_multiplier", self.lagrange_multiplier)
         record("train/n_updates", self._n_updates, exclude="tensorboard")
         record("train/clip_range", clip_range)
         if clip_range_vf is not None:
             record("train/clip_range_vf", clip_range_vf)
+
+    def _anneal_tau(self) -> float:
+        """Set the CDN's Gumbel temperature for this update (linear from the initial tau to ``tau_final``)."""
+        if self.policy.comm_mode != "cdn":
+            return float("nan")
+        cdn = self.policy.features_extractor.cdn
+        if self.tau_final is None:
+            return cdn.tau
+        if self._tau_initial is None:
+            self._tau_initial = float(self.policy_kwargs.get("tau", 1.0))
+        progress = 1.0 - self._current_progress_remaining
+        cdn.tau = self._tau_initial + (self.tau_final - self._tau_initial) * progress
+        return cdn.tau
 
     @th.no_grad()
     def _agent_log_probs(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
@@ -203,8 +275,16 @@ class MACDPPO(PPO):
         The policy's weights do not depend on N, only on the per-agent observation width D; a model whose D
         differs from the env's raises a ``ValueError`` that says so.
         """
+        data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
+        if isinstance(path, io.BufferedIOBase):
+            path.seek(0)
+        policy_kwargs = (data or {}).get("policy_kwargs") or {}
+        macd = _is_macd_policy((data or {}).get("policy_class"))
+        if macd and policy_kwargs.get("comm", "cdn") == "cdn" and "edge_fn" not in policy_kwargs:
+            # Saved before the monotone filter existed: the unconstrained f, no KL normalisation.
+            legacy = {**policy_kwargs, "edge_fn": "mlp", "kl_norm": False}
+            custom_objects = {**(custom_objects or {}), "policy_kwargs": legacy}
         if env is not None:
-            data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
             saved = (data or {}).get("observation_space")
             if saved is not None and saved != env.observation_space:
                 check_same_observation_width(saved, env.observation_space)
@@ -216,6 +296,10 @@ class MACDPPO(PPO):
             if isinstance(path, io.BufferedIOBase):
                 path.seek(0)
         return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+
+
+def _is_macd_policy(policy: Any) -> bool:
+    return policy == "MACDPolicy" or (isinstance(policy, type) and issubclass(policy, MACDPolicy))
 
 
 def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> None:
@@ -230,6 +314,19 @@ def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> No
             f"model expects per-agent observations of width {saved_d}, but the env gives {given_d}: "
             "use the scenario and observation slots (k_* arguments) the model was trained with"
         )
+
+
+def in_range_statistics(keep_prob: th.Tensor, kl: th.Tensor, comm: th.Tensor) -> tuple[th.Tensor | None, float, float]:
+    """Over in-range candidate edges (self excluded): the mean soft keep probability (differentiable; the
+    expected kept fraction), and the mean and median cognition difference KL. None and NaNs with no candidate."""
+    n = comm.shape[-1]
+    candidates = comm * (1.0 - th.eye(n, dtype=comm.dtype, device=comm.device))
+    count = candidates.sum()
+    if count == 0:
+        return None, float("nan"), float("nan")
+    expected_kept = (keep_prob * candidates).sum() / count
+    in_range = kl.detach()[candidates > 0]
+    return expected_kept, in_range.mean().item(), in_range.median().item()
 
 
 def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:

@@ -368,7 +368,7 @@ def train(
         elif model is None:
             model = build_model(config, env, run_dir)
             if init_from is not None:
-                model.policy.load_state_dict(MACDPPO.load(init_from, env=env, device="cpu").policy.state_dict())
+                warm_start(model, MACDPPO.load(init_from, env=env, device="cpu"))
         else:
             model.set_env(env)
         kwargs = stage_kwargs(config, sizes[index])
@@ -394,6 +394,29 @@ def train(
             break
     assert model is not None
     return atomic_save(model, run_dir / "model.zip")
+
+
+#: Parameters a warm start may leave at their fresh initialisation: the CDN's map f, whose
+#: parametrisation ("monotone" or "mlp") the new run may change, and the KL scale that goes with it.
+_WARM_START_OPTIONAL = ("features_extractor.cdn.edge_fn.", "features_extractor.cdn.kl_scale")
+
+
+def warm_start(model: MACDPPO, source: MACDPPO) -> list[str]:
+    """Copy ``source``'s policy weights into ``model``; return the names left at their initialisation.
+
+    Only the CDN's edge map f (and its KL scale) may differ, so that a model trained with one f warm-starts
+    a run with another; any other difference is a ``ValueError``.
+    """
+    result = model.policy.load_state_dict(source.policy.state_dict(), strict=False)
+    names = list(result.missing_keys) + list(result.unexpected_keys)
+    # SB3 also lists the shared extractor under pi_/vf_features_extractor: the same tensors.
+    wrong = [name for name in names if not name.removeprefix("pi_").removeprefix("vf_").startswith(_WARM_START_OPTIONAL)]
+    if wrong:
+        raise ValueError(f"the warm-start model's network does not match this run's (differs in {wrong[:4]})")
+    fresh = [name for name in result.missing_keys if name.startswith("features_extractor.")]
+    if fresh:
+        print(f"warm start: {', '.join(fresh)} start fresh (edge map f differs from the source model's)")
+    return fresh
 
 
 def _record_training(run_dir: pathlib.Path, model: MACDPPO, seconds: float) -> None:

@@ -23,7 +23,7 @@ def test_pairwise_kl_equals_torch_kl_divergence_elementwise():
 def test_binary_gumbel_matches_gumbel_softmax_distribution():
     th.manual_seed(0)
     logits = th.tensor([[1.5, -0.5], [0.0, 0.0], [-2.0, 1.0]]).repeat(20000, 1, 1)
-    keep = gumbel_keep(logits, tau=1.0)
+    keep = gumbel_keep(logits[..., 0] - logits[..., 1], tau=1.0)
     assert set(keep.unique().tolist()) <= {0.0, 1.0}
     th.testing.assert_close(keep.mean(0), th.softmax(logits[0], -1)[:, 0], atol=0.01, rtol=0)
 

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import torch as th
+import torch.nn.functional as F
 from torch import nn
+
+#: The map f from a cognition difference to the keep-minus-drop logit margin (eq. 11).
+EDGE_FNS = ("monotone", "mlp")
 
 
 def mlp(sizes: list[int], activation: type[nn.Module] = nn.ReLU, last_activation: bool = False) -> nn.Sequential:
@@ -39,19 +44,20 @@ def pairwise_gaussian_kl(mu: th.Tensor, logvar: th.Tensor) -> th.Tensor:
     return kl.clamp_min(0.0)  # rounding can dip a hair below zero on the diagonal
 
 
-def gumbel_keep(logits: th.Tensor, tau: float, hard: bool = True) -> th.Tensor:
-    """Straight-through Gumbel-Softmax over (keep, drop) logits, returning the "keep" component (eq. 11).
+def gumbel_keep(margin: th.Tensor, tau: float, hard: bool = True) -> th.Tensor:
+    """Straight-through Gumbel-Softmax over (keep, drop), returning the "keep" component (eq. 11).
 
     With two classes, ``softmax((l + g) / tau)[keep] = sigmoid((l_keep - l_drop + g_keep - g_drop) / tau)``
     and the difference of two standard Gumbels is a standard logistic ``log u - log(1 - u)``. Sampling that
-    one variable gives exactly ``F.gumbel_softmax``'s distribution at a sixth of its cost.
+    one variable gives exactly ``F.gumbel_softmax``'s distribution at a sixth of its cost. The hard sample
+    keeps with probability ``sigmoid(margin)`` whatever ``tau``: the temperature only shapes the gradient.
 
-    :param logits: shape ``(..., 2)``, index 0 = keep
+    :param margin: keep-minus-drop logits ``l_keep - l_drop``, any shape
     :param tau: temperature
     :param hard: 0/1 forward pass with the soft sample's gradient (straight-through)
     """
-    u = th.rand_like(logits[..., 0]).clamp_(1e-6, 1.0 - 1e-6)
-    soft = th.sigmoid((logits[..., 0] - logits[..., 1] + th.log(u) - th.log1p(-u)) / tau)
+    u = th.rand_like(margin).clamp_(1e-6, 1.0 - 1e-6)
+    soft = th.sigmoid((margin + th.log(u) - th.log1p(-u)) / tau)
     if not hard:
         return soft
     return (soft > 0.5).to(soft.dtype) - soft.detach() + soft
@@ -65,10 +71,49 @@ class CDNOutput(NamedTuple):
     mu: th.Tensor  #: (B, N, C)
     logvar: th.Tensor  #: (B, N, C)
     kl: th.Tensor  #: cognition difference KL(q_i || q_j), (B, N, N)
-    keep_logits: th.Tensor  #: f(KL), (B, N, N, 2)
+    keep_margin: th.Tensor  #: f(KL) = l_keep - l_drop, (B, N, N)
+    keep_prob: th.Tensor  #: P(keep) = sigmoid(margin) under Gumbel noise, the soft expected edge, (B, N, N)
     edges: th.Tensor  #: kept edges (straight-through 0/1), limited to comm, self kept, (B, N, N)
     recon_loss: th.Tensor  #: L2 reconstruction, summed over features, mean over agents, scalar
     prior_kl: th.Tensor  #: KL(q || N(0, I)), summed over C, mean over agents, scalar
+
+
+class MonotoneEdgeGate(nn.Module):
+    """``f(x) = softplus(a) * (b - x)``: keep-minus-drop margin, non-increasing in the cognition difference x.
+
+    The paper's reasoning (III-A) made a constraint: a larger cognition difference never raises the keep
+    probability. ``b`` is a learned threshold (edges with ``x < b`` are kept when acting deterministically)
+    and ``softplus(a) > 0`` a learned slope.
+
+    :param threshold: initial ``b``
+    :param slope: initial ``softplus(a)``
+    """
+
+    def __init__(self, threshold: float = 1.0, slope: float = 4.0) -> None:
+        super().__init__()
+        if slope <= 0:
+            raise ValueError(f"edge slope must be > 0, got {slope}")
+        self.threshold = nn.Parameter(th.tensor(float(threshold)))
+        self.raw_slope = nn.Parameter(th.tensor(math.log(math.expm1(slope))))  # softplus^-1
+
+    @property
+    def slope(self) -> th.Tensor:
+        return F.softplus(self.raw_slope)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return self.slope * (self.threshold - x)
+
+
+class MLPEdgeMap(nn.Sequential):
+    """The unconstrained ``f``: an MLP from ``x`` to (keep, drop) logits. It learns to keep every edge (see
+    benchmarks/RESULTS.md, "Why the filter kept every edge"); kept for comparison and for older models."""
+
+    def __init__(self, hidden: int = 8) -> None:
+        super().__init__(*mlp([1, hidden, 2]))
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        logits = super().forward(x.unsqueeze(-1))
+        return logits[..., 0] - logits[..., 1]
 
 
 class CognitionDifferenceNetwork(nn.Module):
@@ -79,9 +124,14 @@ class CognitionDifferenceNetwork(nn.Module):
     :param obs_dim: width ``D`` of one agent's observation
     :param hidden_dim: encoder/decoder width
     :param cognition_dim: size ``C`` of the cognition vector
-    :param edge_hidden: width of the map ``f`` from a cognition difference to keep/drop logits
-    :param tau: Gumbel-Softmax temperature
+    :param edge_hidden: width of the map ``f`` (``edge_fn="mlp"`` only)
+    :param tau: Gumbel-Softmax temperature (changed during training by ``MACDPPO(tau_final=...)``)
     :param logvar_range: clamp of the posterior log-variance, for numerical safety
+    :param edge_fn: ``"monotone"`` (:class:`MonotoneEdgeGate`, the default) or ``"mlp"`` (:class:`MLPEdgeMap`)
+    :param edge_threshold: initial threshold of the monotone gate, in units of the KL scale
+    :param kl_norm: divide ``log(1 + KL)`` by a running mean of its in-range values before ``f``, so that the
+        threshold keeps its meaning while the VAE's KL scale drifts (updated in training mode only)
+    :param kl_norm_momentum: momentum of that running mean, per training forward pass
     """
 
     def __init__(
@@ -92,16 +142,43 @@ class CognitionDifferenceNetwork(nn.Module):
         edge_hidden: int = 8,
         tau: float = 1.0,
         logvar_range: tuple[float, float] = (-6.0, 4.0),
+        edge_fn: str = "monotone",
+        edge_threshold: float = 1.0,
+        kl_norm: bool = True,
+        kl_norm_momentum: float = 0.01,
     ) -> None:
         super().__init__()
         if tau <= 0:
             raise ValueError(f"tau must be > 0, got {tau}")
+        if edge_fn not in EDGE_FNS:
+            raise ValueError(f"edge_fn must be one of {EDGE_FNS}, got {edge_fn!r}")
+        if not 0.0 < kl_norm_momentum <= 1.0:
+            raise ValueError(f"kl_norm_momentum must be in (0, 1], got {kl_norm_momentum}")
         self.tau = float(tau)
+        self.kl_norm = bool(kl_norm)
+        self.kl_norm_momentum = float(kl_norm_momentum)
+        if self.kl_norm:
+            #: running mean of log(1 + KL) over in-range pairs: the unit of f's input
+            self.register_buffer("kl_scale", th.ones(()))
         self.logvar_range = logvar_range
         self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
         self.posterior = nn.Linear(hidden_dim, 2 * cognition_dim)
         self.decoder = mlp([cognition_dim, hidden_dim, obs_dim])
-        self.edge_fn = mlp([1, edge_hidden, 2])
+        self.edge_fn = MonotoneEdgeGate(edge_threshold) if edge_fn == "monotone" else MLPEdgeMap(edge_hidden)
+
+    def edge_input(self, kl: th.Tensor, comm: th.Tensor) -> th.Tensor:
+        """``x = log(1 + KL)``, in units of its running in-range mean when ``kl_norm`` (updated in training)."""
+        x = th.log1p(kl)
+        if not self.kl_norm:
+            return x
+        if self.training:
+            with th.no_grad():
+                candidates = comm * (1.0 - th.eye(comm.shape[-1], dtype=comm.dtype, device=comm.device))
+                count = candidates.sum()
+                if count > 0:
+                    batch_mean = (x * candidates).sum() / count
+                    self.kl_scale.lerp_(batch_mean.clamp_min(1e-6), self.kl_norm_momentum)
+        return x / self.kl_scale
 
     def forward(self, obs: th.Tensor, comm: th.Tensor, deterministic: bool = False) -> CDNOutput:
         """
@@ -121,12 +198,12 @@ class CognitionDifferenceNetwork(nn.Module):
         prior_kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1).mean()
 
         kl = pairwise_gaussian_kl(mu, logvar)
-        keep_logits = self.edge_fn(th.log1p(kl).unsqueeze(-1))
+        margin = self.edge_fn(self.edge_input(kl, comm))
         if deterministic:
-            keep = (keep_logits[..., 0] > keep_logits[..., 1]).to(obs.dtype)
+            keep = (margin > 0).to(obs.dtype)
         else:
-            keep = gumbel_keep(keep_logits, self.tau)
+            keep = gumbel_keep(margin, self.tau)
         n = obs.shape[1]
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         edges = keep * comm * (1.0 - eye) + eye
-        return CDNOutput(hidden, cognition, mu, logvar, kl, keep_logits, edges, recon_loss, prior_kl)
+        return CDNOutput(hidden, cognition, mu, logvar, kl, margin, th.sigmoid(margin), edges, recon_loss, prior_kl)

@@ -1,0 +1,262 @@
+"""The cognition-difference filter: what each variant keeps, and what that costs or gains (issue: filter must filter).
+
+One run trains one (scenario, setting) cell and evaluates it; ``--report`` writes the tables to RESULTS.md::
+
+    python benchmarks/filter_tradeoff.py --cell nav6 mono_target50      # train + evaluate one cell
+    python benchmarks/filter_tradeoff.py --cell scratch legacy          # today's recipe from scratch (diagnosis)
+    python benchmarks/filter_tradeoff.py --report                       # sections filter_tradeoff, filter_diagnosis
+
+Scenarios. ``nav6`` and ``nav15``: navigation at N = 6 and 15 with the second-stage config
+(``navigation_<method>_finetune.yaml``), warm-started from the shipped N=6 model of the method's family
+(MACD-RL variants from ``navigation_n6_macd.zip``, TRANSFER and ``none`` from ``navigation_n6_transfer.zip``).
+``pp5v2``: predator-prey 5v2 with ``predator_prey_<method>.yaml``, warm-started from the shipped 3v1 models.
+``scratch``: navigation N=6 from scratch with ``navigation_macd.yaml`` (curriculum 3 -> 6), for the diagnosis.
+A warm start from a model with the unconstrained f leaves a monotone f at its initialisation (the rest is copied).
+
+Every cell of a scenario has the same budget, seed, config and checkpoint rule (the final model), and is
+evaluated on the 100 evaluation episodes of ``evaluate.py`` (seeds 1,000,000 + k, deterministic), with messages
+per agent per step. The training curve of the filter (TensorBoard ``comm/*``) is stored beside the result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from results_md import machine, publish  # noqa: E402
+
+from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_episodes, welch_mark  # noqa: E402
+from sb3_macd.training import load_config, train  # noqa: E402
+
+OUT = ROOT / "runs" / "filter_tradeoff"
+STORE = ROOT / "benchmarks" / "filter"
+
+#: name -> (method, policy_kwargs, algo_kwargs) on top of the scenario's config
+SETTINGS: dict[str, tuple[str, dict, dict]] = {
+    "transfer": ("transfer", {}, {}),
+    "none": ("none", {}, {}),
+    "legacy": ("macd", {"edge_fn": "mlp", "kl_norm": False}, {}),
+    "mono": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {}),
+    "mono_cost": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"comm_coef": 0.1}),
+    "mono_target50": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.5}),
+    "mono_target25": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.25}),
+    "mono_target50_tau": (
+        "macd",
+        {"edge_fn": "monotone", "kl_norm": True},
+        {"target_kept_fraction": 0.5, "tau_final": 0.3},
+    ),
+    "legacy_cost": ("macd", {"edge_fn": "mlp", "kl_norm": False}, {"comm_coef": 0.1}),
+}
+
+#: name -> (env, env_kwargs, config name pattern, warm-start pattern or None, timesteps)
+SCENARIOS: dict[str, tuple[str, dict, str, str | None, int]] = {
+    "nav6": ("navigation", {"n_agents": 6}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 300_000),
+    "nav15": ("navigation", {"n_agents": 15}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 200_000),
+    "pp5v2": (
+        "predator_prey",
+        {"n_predators": 5, "n_preys": 2},
+        "predator_prey_{m}.yaml",
+        "predator_prey_3v1_{m}.zip",
+        300_000,
+    ),
+    "scratch": ("navigation", {"n_agents": 6}, "navigation_{m}.yaml", None, 1_000_000),
+}
+TB_KEYS = (
+    "comm/kept_edge_fraction",
+    "comm/expected_kept_fraction",
+    "comm/kl_in_range_mean",
+    "comm/kl_in_range_median",
+    "comm/lagrange_multiplier",
+    "train/cd_kl",
+)
+
+
+def family(method: str) -> str:
+    """The shipped model and config a method starts from: MACD-RL's own, or TRANSFER's for the others."""
+    return "macd" if method == "macd" else "transfer"
+
+
+def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int) -> tuple[dict, pathlib.Path | None]:
+    env, env_kwargs, config_name, init_name, default_steps = SCENARIOS[scenario]
+    method, policy_kwargs, algo_kwargs = SETTINGS[setting]
+    config = load_config(ROOT / "sb3_macd" / "configs" / config_name.format(m=family(method)))
+    config = copy.deepcopy(config)
+    config["method"] = method
+    config["env"] = env
+    config["env_kwargs"].update(env_kwargs)
+    if init_name is not None:
+        config["curriculum"] = None
+    config["policy_kwargs"].update(policy_kwargs)
+    config["algo_kwargs"].update(algo_kwargs)
+    config["total_timesteps"] = int(timesteps or default_steps)
+    config["eval_freq"] = config["total_timesteps"] // 4
+    config["checkpoint_freq"] = config["total_timesteps"] // 4
+    config["torch_threads"] = threads
+    init = ROOT / "models" / init_name.format(m=family(method)) if init_name else None
+    return config, init
+
+
+def read_tensorboard(run_dir: pathlib.Path) -> dict[str, list[list[float]]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curves: dict[str, list[list[float]]] = {}
+    for events in sorted((run_dir / "tb").glob("run_*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        for key in TB_KEYS:
+            if key in acc.Tags()["scalars"]:
+                curves.setdefault(key, []).extend([e.step, round(e.value, 5)] for e in acc.Scalars(key))
+    return curves
+
+
+def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -> dict:
+    config, init = cell_config(scenario, setting, timesteps, threads)
+    run_dir = OUT / f"{scenario}_{setting}"
+    if run_dir.exists():
+        raise SystemExit(f"{run_dir} exists: remove it to rerun this cell")
+    started = time.time()
+    final = train(config, run_dir, init_from=init, progress=False)
+    minutes = (time.time() - started) / 60
+    from sb3_macd.ppo import MACDPPO
+
+    model = MACDPPO.load(final, device="cpu")
+    result = run_episodes(model, config["env"], config["env_kwargs"], 100, name=f"{scenario}_{setting}")
+    record = {
+        "scenario": scenario,
+        "setting": setting,
+        "method": config["method"],
+        "timesteps": config["total_timesteps"],
+        "init_from": init.name if init else None,
+        "wall_min": round(minutes, 1),
+        "threads": threads,
+        "machine": machine(),
+        "summary": result.summary(),
+        "episodes": result.to_json()["episodes"],
+        "curves": read_tensorboard(run_dir),
+    }
+    STORE.mkdir(parents=True, exist_ok=True)
+    (STORE / f"{scenario}_{setting}.json").write_text(json.dumps(record))
+    print(json.dumps({k: record[k] for k in ("scenario", "setting", "wall_min", "summary")}, indent=1))
+    return record
+
+
+def load_records() -> dict[tuple[str, str], dict]:
+    return {(r["scenario"], r["setting"]): r for r in (json.loads(p.read_text()) for p in sorted(STORE.glob("*.json")))}
+
+
+def as_results(record: dict) -> EpisodeResults:
+    import numpy as np
+
+    episodes = {k: np.array(v, dtype=float) for k, v in record["episodes"].items()}
+    episodes["success"] = episodes["success"].astype(bool)
+    return EpisodeResults(record["setting"], **episodes)
+
+
+def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    lines = [
+        "## The filter's trade-off (`benchmarks/filter_tradeoff.py`)",
+        "",
+        "Each cell: one run of the setting from the same warm start, seed and config, then the final model on the",
+        "100 evaluation episodes of `evaluate.py` (seeds 1,000,000 + k, deterministic). Messages and candidates are",
+        "per agent per step (self excluded); kept = messages / candidates. t-test: Welch, 5%, against `transfer`",
+        "of the same scenario, in the order success/steps/reward. Settings: `legacy` = the unconstrained f of the",
+        "first shipped models; `mono` = non-increasing f with a learned threshold and slope on the normalised KL;",
+        "`_cost` adds `comm_coef` 0.1; `_target50`/`_target25` hold the expected kept fraction at 0.5/0.25 with a",
+        "Lagrange multiplier; `_tau` anneals the Gumbel temperature 1 -> 0.3.",
+        "",
+    ]
+    for scenario in ("nav6", "nav15", "pp5v2"):
+        cells = {s: r for (sc, s), r in records.items() if sc == scenario}
+        if not cells:
+            continue
+        any_cell = next(iter(cells.values()))
+        env, env_kwargs, config_name, init_name, _ = SCENARIOS[scenario]
+        lines += [
+            f"**{scenario}** ({env} {env_kwargs}; {any_cell['timesteps']:,} steps per cell from "
+            f"`{init_name.format(m='<family>')}`, config `{config_name.format(m='<family>')}`; "
+            f"{any_cell['threads']} torch thread(s) per run, two runs side by side on {any_cell['machine']})",
+            "",
+            "| setting | success % | steps | reward | messages | candidates | kept | t-test vs transfer | wall min |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        base = as_results(cells["transfer"]) if "transfer" in cells else None
+        for setting in SETTINGS:
+            if setting not in cells:
+                continue
+            r = cells[setting]
+            s = r["summary"]
+            mark = "base"
+            if base is not None and setting != "transfer":
+                res = as_results(r)
+                mark = " ".join(welch_mark(getattr(res, m), getattr(base, m), HIGHER_IS_BETTER[m]) for m in METRICS)
+            lines.append(
+                f"| {setting} | {s['success_mean']:.0f} | {s['steps_mean']:.2f} | {s['reward_mean']:.3f} "
+                f"| {s['messages_mean']:.2f} | {s['candidates_mean']:.2f} | {s['kept_fraction']:.2f} | {mark} "
+                f"| {r['wall_min']} |"
+            )
+        lines.append("")
+    return lines
+
+
+def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    lines = [
+        "## The filter over training (`benchmarks/filter_tradeoff.py`, TensorBoard `comm/*`)",
+        "",
+        "Per PPO update, during training (stochastic Gumbel edges): the kept fraction of in-range edges, the mean",
+        "soft keep probability sigmoid(f), and the mean and median cognition difference KL(q_i || q_j) over",
+        "in-range pairs. Rows every ~10% of the run.",
+        "",
+    ]
+    for (scenario, setting), r in sorted(records.items()):
+        curves = r["curves"]
+        if "comm/kl_in_range_mean" not in curves:
+            continue
+        kept = dict(map(tuple, curves.get("comm/kept_edge_fraction", [])))
+        p_keep = dict(map(tuple, curves.get("comm/expected_kept_fraction", [])))
+        kl_mean = dict(map(tuple, curves.get("comm/kl_in_range_mean", [])))
+        kl_med = dict(map(tuple, curves.get("comm/kl_in_range_median", [])))
+        steps = sorted(kl_mean)
+        every = max(1, len(steps) // 10)
+        lines += [
+            f"**{scenario} / {setting}** ({r['timesteps']:,} steps)",
+            "",
+            "| timesteps | kept fraction | mean sigmoid(f) | KL mean | KL median |",
+            "|---|---|---|---|---|",
+        ]
+        for step in steps[::every] + ([steps[-1]] if (len(steps) - 1) % every else []):
+            lines.append(
+                f"| {int(step):,} | {kept.get(step, float('nan')):.3f} | {p_keep.get(step, float('nan')):.3f} "
+                f"| {kl_mean[step]:.3f} | {kl_med.get(step, float('nan')):.3f} |"
+            )
+        lines.append("")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cell", nargs=2, metavar=("SCENARIO", "SETTING"), help=f"{sorted(SCENARIOS)} x {sorted(SETTINGS)}")
+    parser.add_argument("--timesteps", type=int, help="override the scenario's budget")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--report", action="store_true", help="write the tables from benchmarks/filter/*.json")
+    parser.add_argument("--no-write", action="store_true", help="with --report: print only")
+    args = parser.parse_args()
+    if args.cell:
+        scenario, setting = args.cell
+        if scenario not in SCENARIOS or setting not in SETTINGS:
+            parser.error(f"--cell takes one of {sorted(SCENARIOS)} and one of {sorted(SETTINGS)}")
+        run_cell(scenario, setting, args.timesteps, args.threads)
+    if args.report:
+        records = load_records()
+        publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write)
+        publish("filter_diagnosis", diagnosis_lines(records), write=not args.no_write)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The cognition-difference filter: monotone f, communication cost, Lagrange target, tau annealing, message counts."""
+
+import csv
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import configure
+
+from sb3_macd import MACDPPO, make_vec_env
+from sb3_macd.evaluation import _act, results_table, run_episodes
+from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
+
+TINY = dict(policy_kwargs=dict(hidden_dim=16, cognition_dim=4, n_heads=2, n_hops=1))
+
+
+def nav(n_envs=8, n_agents=5, seed=0):
+    return make_vec_env("navigation", n_envs, seed=seed, n_agents=n_agents)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_monotone_f_never_raises_the_keep_probability_with_a_larger_kl(seed):
+    th.manual_seed(seed)
+    gate = MonotoneEdgeGate(threshold=float(th.randn(())), slope=float(th.rand(()) * 10 + 1e-3))
+    with th.no_grad():
+        gate.raw_slope.add_(th.randn(()))
+    x = th.linspace(0.0, 50.0, 2001)
+    assert th.all(gate(x).diff() <= 0)
+    # Through the whole CDN input: f(x(KL)) with the running KL normalisation is non-increasing in KL too.
+    cdn = CognitionDifferenceNetwork(obs_dim=4, kl_norm=True)
+    cdn.kl_scale.fill_(float(th.rand(()) * 3 + 0.1))
+    kl = th.linspace(0.0, 1000.0, 4001).reshape(1, 1, -1)
+    margin = cdn.edge_fn(cdn.eval().edge_input(kl, th.ones(1, 1, 1)))
+    assert th.all(margin.diff() <= 0)
+
+
+def test_kl_scale_follows_the_in_range_kl_in_training_only():
+    cdn = CognitionDifferenceNetwork(obs_dim=4, kl_norm=True, kl_norm_momentum=1.0)
+    kl = th.full((2, 3, 3), 4.0)
+    comm = th.ones(2, 3, 3)
+    cdn.eval().edge_input(kl, comm)
+    assert cdn.kl_scale.item() == 1.0
+    cdn.train().edge_input(kl, comm)
+    assert cdn.kl_scale.item() == pytest.approx(np.log1p(4.0))
+
+
+def _kept_probability(model, obs):
+    with th.no_grad():
+        obs_tensor, _ = model.policy.obs_to_tensor(obs)
+        cdn = model.policy.features_extractor.cdn.eval()(obs_tensor["obs"], obs_tensor["comm"], deterministic=True)
+        candidates = obs_tensor["comm"] * (1 - th.eye(obs_tensor["comm"].shape[-1]))
+        return float((cdn.keep_prob * candidates).sum() / candidates.sum())
+
+
+def test_a_communication_cost_lowers_the_kept_fraction():
+    obs = make_vec_env("navigation", 64, seed=123, n_agents=5).reset()
+    kept = {}
+    for comm_coef in (0.0, 2.0):
+        model = MACDPPO(
+            "MACDPolicy",
+            nav(),
+            n_steps=32,
+            batch_size=128,
+            n_epochs=4,
+            learning_rate=3e-3,
+            comm_coef=comm_coef,
+            seed=0,
+            **TINY,
+        )
+        model.learn(1024)
+        kept[comm_coef] = _kept_probability(model, obs)
+    assert kept[2.0] < kept[0.0] - 0.05, kept
+
+
+def test_lagrange_multiplier_rises_above_the_target_and_is_saved(tmp_path):
+    model = MACDPPO(
+        "MACDPolicy", nav(4), n_steps=16, batch_size=64, n_epochs=1, target_kept_fraction=0.0, lagrange_lr=0.5, seed=0, **TINY
+    )
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(128)
+    assert model.lagrange_multiplier > 0
+    with open(tmp_path / "progress.csv") as f:
+        header = next(csv.reader(f))
+    for key in (
+        "comm/expected_kept_fraction",
+        "comm/kl_in_range_mean",
+        "comm/kl_in_range_median",
+        "comm/kl_scale",
+        "comm/lagrange_multiplier",
+        "comm/tau",
+    ):
+        assert key in header, key
+    model.save(tmp_path / "m.zip")
+    assert MACDPPO.load(tmp_path / "m.zip").lagrange_multiplier == pytest.approx(model.lagrange_multiplier)
+
+
+def test_tau_anneals_linearly_to_tau_final():
+    model = MACDPPO("MACDPolicy", nav(4), n_steps=16, batch_size=64, n_epochs=1, tau_final=0.25, seed=0, **TINY)
+    model.learn(64 * 4)
+    tau = model.policy.features_extractor.cdn.tau
+    assert 0.25 <= tau < 1.0
+
+
+@pytest.mark.parametrize(
+    "kwargs", [dict(comm_coef=-1), dict(target_kept_fraction=1.5), dict(tau_final=0), dict(lagrange_lr=-0.1)]
+)
+def test_bad_filter_knobs_are_refused(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        MACDPPO("MACDPolicy", nav(2), **kwargs, **TINY)
+
+
+def test_models_saved_before_the_monotone_f_still_load(tmp_path):
+    model = MACDPPO(
+        "MACDPolicy", nav(2), seed=0, policy_kwargs=dict(hidden_dim=16, cognition_dim=4, edge_fn="mlp", kl_norm=False)
+    )
+    for key in ("edge_fn", "kl_norm"):  # what a zip of the first shipped models records
+        model.policy_kwargs.pop(key)
+    model.save(tmp_path / "old.zip")
+    loaded = MACDPPO.load(tmp_path / "old.zip", env=nav(2))
+    assert loaded.policy.features_extractor.cdn.edge_fn.__class__.__name__ == "MLPEdgeMap"
+    for a, b in zip(model.policy.parameters(), loaded.policy.parameters()):
+        assert th.equal(a, b)
+
+
+def _fixed_observation(n=5):
+    rng = np.random.default_rng(0)
+    comm = (rng.random((3, n, n)) < 0.5).astype(np.float32)
+    comm = np.maximum(comm, comm.transpose(0, 2, 1))
+    comm[:, np.arange(n), np.arange(n)] = 0
+    obs = rng.normal(size=(3, n, nav(1, n).observation_space["obs"].shape[1])).astype(np.float32)
+    return {"obs": obs, "comm": comm}
+
+
+@pytest.mark.parametrize("comm", ["range", "full", "none", "cdn"])
+def test_message_counts_equal_a_hand_count(comm):
+    obs = _fixed_observation()
+    model = MACDPPO("MACDPolicy", nav(1), seed=0, policy_kwargs=dict(comm=comm, hidden_dim=16, cognition_dim=4))
+    _, kept, candidates = _act(model, obs, deterministic=True)
+    n = obs["comm"].shape[1]
+    by_hand_candidates = [sum(obs["comm"][b, i, j] for i in range(n) for j in range(n) if i != j) for b in range(3)]
+    if comm == "cdn":
+        edges = model.policy.communication(obs).edges.numpy()
+        by_hand = [sum(edges[b, i, j] for i in range(n) for j in range(n) if i != j) for b in range(3)]
+    else:
+        by_hand = {"range": by_hand_candidates, "full": [n * (n - 1)] * 3, "none": [0] * 3}[comm]
+    np.testing.assert_array_equal(candidates, by_hand_candidates)
+    np.testing.assert_array_equal(kept, by_hand)
+
+
+def test_evaluation_tables_carry_the_message_columns():
+    model = MACDPPO("MACDPolicy", nav(1), seed=0, policy_kwargs=dict(comm="range", hidden_dim=16, cognition_dim=4))
+    result = run_episodes(model, "navigation", {"n_agents": 5}, episodes=4)
+    summary = result.summary()
+    assert summary["messages_mean"] == pytest.approx(summary["candidates_mean"])  # TRANSFER keeps every candidate
+    assert summary["kept_fraction"] == pytest.approx(1.0)
+    for fmt in ("markdown", "csv", "json"):
+        table = results_table([result], fmt=fmt)
+        assert "messages" in table and "candidates" in table and "kept fraction" in table
