@@ -198,6 +198,30 @@ def check_joint_space(observation_space: spaces.Space) -> None:
         )
 
 
+#: ActorCriticPolicy arguments this policy fixes itself, with the only value it accepts (SB3's default).
+_FIXED_KWARGS: dict[str, Any] = {
+    "net_arch": None,
+    "activation_fn": nn.Tanh,
+    "features_extractor_class": None,
+    "features_extractor_kwargs": None,
+    "share_features_extractor": True,
+    "use_sde": False,
+    "squash_output": False,
+}
+
+
+def check_policy_kwargs(kwargs: dict[str, Any]) -> None:
+    """Refuse ActorCriticPolicy arguments that MACDPolicy would otherwise silently ignore; drop their defaults."""
+    for key, accepted in _FIXED_KWARGS.items():
+        if key in kwargs:
+            value = kwargs.pop(key)
+            if value is not accepted and value != accepted:
+                raise ValueError(
+                    f"MACDPolicy does not take {key}={value!r}: its networks are fixed by the paper "
+                    "(size them with hidden_dim, cognition_dim, n_heads, n_hops)"
+                )
+
+
 class MACDPolicy(ActorCriticPolicy):
     """MACD-RL actor-critic (and its baselines) for the joint multi-agent observation.
 
@@ -240,8 +264,7 @@ class MACDPolicy(ActorCriticPolicy):
             raise ValueError(f"MACDPolicy needs MultiDiscrete([n] * N) actions, got {action_space}")
         if len(action_space.nvec) != n_agents:
             raise ValueError(f"{n_agents} agents observed but {len(action_space.nvec)} actions in {action_space}")
-        for key in ("features_extractor_class", "net_arch"):
-            kwargs.pop(key, None)  # fixed by this policy (present when loading a saved model)
+        check_policy_kwargs(kwargs)
         kwargs["features_extractor_kwargs"] = dict(
             comm=comm,
             hidden_dim=hidden_dim,
@@ -302,6 +325,12 @@ class MACDPolicy(ActorCriticPolicy):
         return actions, values, distribution.log_prob(actions)
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        if self.training:
+            # Only a foreign train() gets here (MACDPPO.train calls evaluate_actions_detailed).
+            raise RuntimeError(
+                "this MACDPolicy is being trained by plain PPO.train, which drops the VAE loss and the filter's "
+                "terms: load the model with sb3_macd.MACDPPO.load to train it (PPO.load is fine for acting)"
+            )
         distribution, values, _ = self._run(obs, deterministic=False)
         return values, distribution.log_prob(actions), distribution.entropy()
 
@@ -309,6 +338,26 @@ class MACDPolicy(ActorCriticPolicy):
         """Values, per-agent log-probabilities and entropies, and the communication internals, in one pass."""
         distribution, values, out = self._run(obs, deterministic=False)
         return EvaluatedActions(values.flatten(), distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's ``predict``, at whatever team size N the observation has (same per-agent width D)."""
+        shape = np.shape(observation["obs"]) if isinstance(observation, dict) and "obs" in observation else None
+        if shape is None or len(shape) < 2 or shape[-2] == self.observation_space["obs"].shape[0]:
+            return super().predict(observation, state, episode_start, deterministic)
+        from sb3_macd.envs.vec import joint_spaces
+
+        trained = self.observation_space, self.action_space
+        self.observation_space, self.action_space = joint_spaces(shape[-2], shape[-1], int(self.action_space.nvec[0]))
+        try:
+            return super().predict(observation, state, episode_start, deterministic)
+        finally:
+            self.observation_space, self.action_space = trained
 
     def get_distribution(self, obs: PyTorchObs) -> SharedCategoricalDistribution:
         return self._run(obs, deterministic=False)[0]

@@ -90,6 +90,12 @@ class MACDPPO(PPO):
             policy_kwargs.setdefault("kl_norm", True)
         super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)
 
+    @staticmethod
+    def _wrap_env(env: Any, verbose: int = 0, monitor_wrapper: bool = True) -> Any:
+        env = PPO._wrap_env(env, verbose, monitor_wrapper)
+        check_normalisation(env)
+        return env
+
     def set_env(self, env: Any, force_reset: bool = True) -> None:
         """SB3's ``set_env``, also accepting another team size N or number of envs (same observation width D)."""
         env = self._wrap_env(env, self.verbose)
@@ -296,6 +302,19 @@ class MACDPPO(PPO):
             if isinstance(path, io.BufferedIOBase):
                 path.seek(0)
         return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+
+
+def check_normalisation(env: Any) -> None:
+    """Refuse a ``VecNormalize`` that normalises the communication matrix: it must stay 0/1."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, VecNormalize) and env.norm_obs and "comm" in (env.norm_obs_keys or []):
+            raise ValueError(
+                "VecNormalize must not normalise the 'comm' adjacency (it must stay 0/1): "
+                "use VecNormalize(env, norm_obs_keys=['obs']) or norm_obs=False"
+            )
+        env = env.venv
 
 
 def _is_macd_policy(policy: Any) -> bool:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
 
 from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
@@ -347,6 +347,9 @@ def train(
 
     def stage_env(index: int, reward_stats: Any = None):
         env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
+        # The scenario's own episode returns and lengths (before shaping) in rollout/ep_rew_mean and ep_len_mean,
+        # and the success rate from info["is_success"] in rollout/success_rate.
+        env = VecMonitor(env, info_keywords=("is_success",))
         if config["success_bonus"] or config["coverage_bonus"]:
             env = SuccessBonus(env, config["success_bonus"], config["coverage_bonus"])
         if not config["normalize_reward"]:

@@ -224,6 +224,7 @@ class Scenario:
             steps = int(self.t[b])
             infos[b] = {
                 "success": bool(success[b]),
+                "is_success": bool(success[b]),  # SB3's key: EvalCallback and the logger read it
                 "steps": steps,
                 "agent_rewards": self.episode_rewards[b].copy(),
                 # Paper's "reward": the team's mean per-agent reward per step, over the episode.

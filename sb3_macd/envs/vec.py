@@ -83,16 +83,29 @@ class MultiAgentVecEnv(VecEnv):
     def close(self) -> None:
         pass
 
+    def _check_all(self, what: str, indices: Any) -> None:
+        """Attributes and methods belong to the one batched scenario that all teams share."""
+        if sorted(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError(
+                f"{what} with indices={indices!r}: the {self.num_envs} teams of a MultiAgentVecEnv share one batched "
+                "scenario, so attributes and methods apply to all of them at once; pass indices=None"
+            )
+
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """The scenario's attribute, once per requested index (every team shares the scenario's value)."""
         target = self if attr_name == "render_mode" else self.scenario
-        return [getattr(target, attr_name)] * len(self._get_indices(indices))
+        return [getattr(target, attr_name)] * len(list(self._get_indices(indices)))
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set a scenario attribute for all teams; a subset of indices is a ``ValueError`` (see ``_check_all``)."""
+        self._check_all("set_attr", indices)
         setattr(self.scenario, attr_name, value)
 
     def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+        """Call a scenario method once for all teams; a subset of indices is a ``ValueError``."""
+        self._check_all("env_method", indices)
         result = getattr(self.scenario, method_name)(*method_args, **method_kwargs)
-        return [result] * len(self._get_indices(indices))
+        return [result] * self.num_envs
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: Any = None) -> list[bool]:
         return [False] * len(self._get_indices(indices))
