@@ -47,6 +47,11 @@ SETTINGS: dict[str, tuple[str, dict, dict]] = {
     "mono_cost": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"comm_coef": 0.1}),
     "mono_target50": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.5}),
     "mono_target25": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.25}),
+    "mono_target40_fast": (
+        "macd",
+        {"edge_fn": "monotone", "kl_norm": True},
+        {"target_kept_fraction": 0.4, "lagrange_lr": 0.5},
+    ),
     "mono_target50_tau": (
         "macd",
         {"edge_fn": "monotone", "kl_norm": True},
@@ -119,11 +124,16 @@ def read_tensorboard(run_dir: pathlib.Path) -> dict[str, list[list[float]]]:
 def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -> dict:
     config, init = cell_config(scenario, setting, timesteps, threads)
     run_dir = OUT / f"{scenario}_{setting}"
-    if run_dir.exists():
-        raise SystemExit(f"{run_dir} exists: remove it to rerun this cell")
-    started = time.time()
-    final = train(config, run_dir, init_from=init, progress=False)
-    minutes = (time.time() - started) / 60
+    final = run_dir / "model.zip"
+    if final.is_file():  # trained already: evaluate only
+        minutes = json.loads((run_dir / "training.json").read_text())["wall_time_min"]
+        config["total_timesteps"] = json.loads((run_dir / "training.json").read_text())["timesteps"]
+    elif run_dir.exists():
+        raise SystemExit(f"{run_dir} holds an unfinished run: remove it to rerun this cell")
+    else:
+        started = time.time()
+        final = train(config, run_dir, init_from=init, progress=False)
+        minutes = (time.time() - started) / 60
     from sb3_macd.ppo import MACDPPO
 
     model = MACDPPO.load(final, device="cpu")
@@ -169,7 +179,8 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "of the same scenario, in the order success/steps/reward. Settings: `legacy` = the unconstrained f of the",
         "first shipped models; `mono` = non-increasing f with a learned threshold and slope on the normalised KL;",
         "`_cost` adds `comm_coef` 0.1; `_target50`/`_target25` hold the expected kept fraction at 0.5/0.25 with a",
-        "Lagrange multiplier; `_tau` anneals the Gumbel temperature 1 -> 0.3.",
+        "Lagrange multiplier (`lagrange_lr` 0.05); `_target40_fast` holds 0.4 with `lagrange_lr` 0.5; `_tau` anneals",
+        "the Gumbel temperature 1 -> 0.3.",
         "",
     ]
     for scenario in ("nav6", "nav15", "pp5v2"):

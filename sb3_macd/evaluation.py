@@ -137,7 +137,7 @@ def _act(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[n
         actions, _ = model.predict(obs, deterministic=deterministic)
         return actions, np.full(len(candidates), np.nan), candidates
     policy.set_training_mode(False)
-    with th.no_grad():
+    with th.no_grad(), policy.at_team_size(n):
         obs_tensor, _ = policy.obs_to_tensor(obs)
         distribution, _, comm = policy._run(obs_tensor, deterministic)
         actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()

@@ -11,6 +11,8 @@ Data flow, batched over ``(batch, agents)`` with weights shared by all agents::
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -339,6 +341,21 @@ class MACDPolicy(ActorCriticPolicy):
         distribution, values, out = self._run(obs, deterministic=False)
         return EvaluatedActions(values.flatten(), distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
 
+    @contextlib.contextmanager
+    def at_team_size(self, n_agents: int) -> Iterator[None]:
+        """Within this context the policy's spaces are those of a team of ``n_agents`` (the weights do not depend
+        on N), so that SB3's observation checks and reshapes accept that team size."""
+        trained = self.observation_space, self.action_space
+        if n_agents != trained[0]["obs"].shape[0]:
+            from sb3_macd.envs.vec import joint_spaces
+
+            obs_dim, n_actions = trained[0]["obs"].shape[1], int(trained[1].nvec[0])
+            self.observation_space, self.action_space = joint_spaces(n_agents, obs_dim, n_actions)
+        try:
+            yield
+        finally:
+            self.observation_space, self.action_space = trained
+
     def predict(
         self,
         observation: dict[str, np.ndarray],
@@ -348,16 +365,10 @@ class MACDPolicy(ActorCriticPolicy):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """SB3's ``predict``, at whatever team size N the observation has (same per-agent width D)."""
         shape = np.shape(observation["obs"]) if isinstance(observation, dict) and "obs" in observation else None
-        if shape is None or len(shape) < 2 or shape[-2] == self.observation_space["obs"].shape[0]:
+        if shape is None or len(shape) < 2:
             return super().predict(observation, state, episode_start, deterministic)
-        from sb3_macd.envs.vec import joint_spaces
-
-        trained = self.observation_space, self.action_space
-        self.observation_space, self.action_space = joint_spaces(shape[-2], shape[-1], int(self.action_space.nvec[0]))
-        try:
+        with self.at_team_size(shape[-2]):
             return super().predict(observation, state, episode_start, deterministic)
-        finally:
-            self.observation_space, self.action_space = trained
 
     def get_distribution(self, obs: PyTorchObs) -> SharedCategoricalDistribution:
         return self._run(obs, deterministic=False)[0]

@@ -15,7 +15,7 @@ from sb3_macd.envs.world import N_ACTIONS
 
 
 def joint_spaces(n_agents: int, obs_dim: int, n_actions: int = N_ACTIONS) -> tuple[gym.spaces.Dict, gym.spaces.MultiDiscrete]:
-    """The joint interface of DESIGN.md: ``Dict(obs=Box(N, D), comm=Box(0, 1, (N, N)))`` and ``MultiDiscrete``."""
+    """The joint interface of docs/DESIGN.md: ``Dict(obs=Box(N, D), comm=Box(0, 1, (N, N)))`` and ``MultiDiscrete``."""
     observation_space = gym.spaces.Dict(
         {
             "obs": gym.spaces.Box(-np.inf, np.inf, (n_agents, obs_dim), dtype=np.float32),
