@@ -7,7 +7,7 @@
 ``python -m rl_zoo3.train --algo macdppo`` itself cannot work: rl-zoo3 checks ``--algo`` against its own
 algorithm table before it imports ``--gym-packages``, so no package can add an algorithm from there. This module
 adds ``macdppo`` to that table, imports ``sb3_macd`` (which registers the envs), passes our hyperparameters
-(``sb3_macd/configs/zoo_macdppo.yaml``) unless ``--conf-file`` is given, and hands over to rl-zoo3.
+(``sb3_macd/configs/zoo/macdppo.yml``) unless ``--conf-file`` is given, and hands over to rl-zoo3.
 ``enjoy --model ZIP`` runs any model zip (rl-zoo3 itself looks for one in its log-folder layout).
 """
 
@@ -18,7 +18,7 @@ import pathlib
 import sys
 import tempfile
 
-HYPERPARAMS = pathlib.Path(__file__).parent / "configs" / "zoo_macdppo.yaml"
+HYPERPARAMS = pathlib.Path(__file__).parent / "configs" / "zoo" / "macdppo.yml"
 
 
 def register_algo() -> None:
