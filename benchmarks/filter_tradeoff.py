@@ -47,6 +47,11 @@ SETTINGS: dict[str, tuple[str, dict, dict]] = {
     "mono_cost": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"comm_coef": 0.1}),
     "mono_target50": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.5}),
     "mono_target25": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.25}),
+    "mono_target50_fast": (
+        "macd",
+        {"edge_fn": "monotone", "kl_norm": True},
+        {"target_kept_fraction": 0.5, "lagrange_lr": 0.5},
+    ),
     "mono_target40_fast": (
         "macd",
         {"edge_fn": "monotone", "kl_norm": True},
@@ -179,8 +184,8 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "of the same scenario, in the order success/steps/reward. Settings: `legacy` = the unconstrained f of the",
         "first shipped models; `mono` = non-increasing f with a learned threshold and slope on the normalised KL;",
         "`_cost` adds `comm_coef` 0.1; `_target50`/`_target25` hold the expected kept fraction at 0.5/0.25 with a",
-        "Lagrange multiplier (`lagrange_lr` 0.05); `_target40_fast` holds 0.4 with `lagrange_lr` 0.5; `_tau` anneals",
-        "the Gumbel temperature 1 -> 0.3.",
+        "Lagrange multiplier (`lagrange_lr` 0.05); `_target50_fast`/`_target40_fast` hold 0.5/0.4 with `lagrange_lr`",
+        "0.5; `_tau` anneals the Gumbel temperature 1 -> 0.3.",
         "",
     ]
     for scenario in ("nav6", "nav15", "pp5v2"):

@@ -64,8 +64,31 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--init-from", help="model to warm-start from (any team size)")
     p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
     p.add_argument("--threads", type=int, help="torch threads (default: min(2, cores))")
+    p.add_argument("--eval-freq", type=int, help="evaluate every this many steps (default: the config's)")
+    p.add_argument("--eval-episodes", type=int, help="episodes per evaluation during training")
+    p.add_argument("--save-freq", type=int, help="write a checkpoint every this many steps (config: checkpoint_freq)")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
+    p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
+    p.add_argument("--seeds", type=int, nargs="+", help="train one run per seed, one after the other (overrides --seed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
+
+
+def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
+    """``["max_steps=30", "arena_size=1.5"]`` -> ``{"max_steps": 30, "arena_size": 1.5}`` (values read as YAML)."""
+    import yaml
+
+    kwargs: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--env-kwargs takes KEY=VALUE pairs, got {pair!r}")
+        try:
+            kwargs[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f"--env-kwargs {key}: cannot read the value {value!r}") from None
+    return kwargs
 
 
 def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -82,10 +105,22 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
     if args.method:
         config["method"] = args.method
     team = _team_overrides(args, config["env"])
+    extra = parse_env_kwargs(args.env_kwargs)
+    if set(extra) & set(TEAM_FLAGS):
+        flags = ", ".join(TEAM_FLAGS[k] for k in sorted(set(extra) & set(TEAM_FLAGS)))
+        raise ValueError(f"set team sizes with {flags}, not --env-kwargs")
+    config["env_kwargs"].update(extra)
     config["env_kwargs"].update(team)
     if team and not args.curriculum:
         config["curriculum"] = None  # an explicit team size wins over the config's curriculum
-    for flag, key, cast in (("timesteps", "total_timesteps", int), ("seed", "seed", int), ("n_envs", "n_envs", int)):
+    for flag, key, cast in (
+        ("timesteps", "total_timesteps", int),
+        ("seed", "seed", int),
+        ("n_envs", "n_envs", int),
+        ("eval_freq", "eval_freq", int),
+        ("eval_episodes", "eval_episodes", int),
+        ("save_freq", "checkpoint_freq", int),
+    ):
         if getattr(args, flag) is not None:
             config[key] = cast(getattr(args, flag))
     if args.curriculum:
@@ -101,27 +136,72 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def train_main(argv: list[str] | None = None) -> int:
+    from sb3_macd.envs import make_scenario
     from sb3_macd.training import TrainingInterrupted, run_name, train, validate_config
 
     parser = train_parser()
     args = parser.parse_args(argv)
     try:
         config = validate_config(resolve_train_config(args))
+        make_scenario(config["env"], n_envs=1, **config["env_kwargs"])  # bad scenario arguments fail here, at once
         for path in (args.resume, args.init_from):
             if path and not pathlib.Path(path).is_file():
                 raise FileNotFoundError(f"no such model file: {path}")
-        run_dir = pathlib.Path(args.out or pathlib.Path("runs") / run_name(config))
-        what = f"{config['method']} on {config['env']} {config['env_kwargs']}"
-        print(f"training {what} for {config['total_timesteps']} steps -> {run_dir}")
-        final = train(config, run_dir, resume=args.resume, init_from=args.init_from, progress=not args.no_progress)
+        if args.seeds and args.resume:
+            raise ValueError("--seeds starts new runs; resume one run at a time with --resume")
+        seeds = args.seeds or [config["seed"]]
+        runs = []
+        for seed in seeds:
+            run_config = {**config, "seed": int(seed)}
+            if args.out:
+                out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
+            else:
+                out = pathlib.Path("runs") / run_name(run_config)
+            runs.append((run_config, out))
+        for run_config, run_dir in runs:
+            sizes = run_config["curriculum"]
+            team = f"curriculum {' -> '.join(map(str, sizes))}" if sizes else str(run_config["env_kwargs"])
+            what = f"{run_config['method']} on {run_config['env']} ({team}), seed {run_config['seed']}"
+            print(f"training {what} for {run_config['total_timesteps']:,} steps -> {run_dir}")
+            final = train(
+                run_config,
+                run_dir,
+                resume=args.resume,
+                init_from=args.init_from,
+                progress=not args.no_progress,
+                device=args.device,
+                verbose=args.verbose,
+            )
+            print_training_summary(final)
     except TrainingInterrupted as stop:
         print(f"resume with: python train.py --resume {stop.checkpoint}")
         return 130
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
-    print(f"saved {final} (best by evaluation success: {final.parent / 'best_model.zip'})")
-    print(f"evaluate with: python evaluate.py {final}")
     return 0
+
+
+def print_training_summary(final: pathlib.Path) -> None:
+    """What the user needs at the end of a run: the team size reached, the final evaluation, what to run next."""
+    run_dir = final.parent
+    record = json.loads((run_dir / "training.json").read_text())
+    last = record.get("final_evaluation")
+    if record.get("curriculum_incomplete"):
+        print(
+            f"note: the curriculum stopped at team size {record['team_size']} (success "
+            f"{record['curriculum_threshold']:.0%} not reached); the model is trained for that size"
+        )
+    if last:
+        print(
+            f"final evaluation ({last['episodes']} validation episodes, team size {record['team_size']}): "
+            f"success {100 * last['success']:.0f}%, steps {last['steps']:.1f}, reward {last['reward']:.3f}"
+        )
+    print(f"saved {final} after {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min")
+    best = run_dir / "best_model.zip"
+    if best.is_file():
+        print(f"best by evaluation success: {best}")
+    print(f"model card: {run_dir / 'README.md'}")
+    print(f"evaluate with: python evaluate.py {final}")
 
 
 # -- evaluate.py ------------------------------------------------------------------------------------
@@ -161,9 +241,13 @@ def evaluate_parser() -> argparse.ArgumentParser:
     p.add_argument("--stochastic", action="store_true", help="sample actions and edges instead of acting deterministically")
     p.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
     p.add_argument("--out", help="also write the table (or, with --format json, the per-episode results) to this file")
-    p.add_argument("--render", metavar="FILE.gif", help="record one episode of the first model, kept edges in orange")
+    p.add_argument(
+        "--render", metavar="FILE.gif|FILE.mp4", help="record one episode of the first model: kept edges bold, dropped dashed"
+    )
+    p.add_argument("--show-comm-range", action="store_true", help="--render: draw each agent's communication range")
     p.add_argument("--attention", metavar="FILE.png", help="plot one agent's attention over its neighbours (paper Fig. 5)")
     p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
+    p.add_argument("--plot", metavar="FILE.png", help="learning curves of the models' runs (their evaluations.jsonl)")
     p.add_argument("--threads", type=int)
     return p
 
@@ -204,13 +288,34 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        from sb3_macd.visualize import FIGURE_SUFFIXES, VIDEO_SUFFIXES, check_output, read_evaluations
+
         paths = list(args.models)
         if args.baseline and args.baseline not in paths:
             paths.append(args.baseline)
+        # Outputs are checked before the evaluation runs, so a typo costs nothing.
+        if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
+            raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
+        if args.render:
+            check_output(args.render, VIDEO_SUFFIXES, "--render")
+        if args.attention:
+            check_output(args.attention, FIGURE_SUFFIXES, "--attention")
+        if args.plot:
+            check_output(args.plot, FIGURE_SUFFIXES, "--plot")
+            curves = {model_label(path): read_evaluations(path) for path in args.models}
         results, loaded = {}, {}
         for path in paths:
             model, env_name, env_kwargs = load_for_evaluation(path, args)
             loaded[path] = (model, env_name, env_kwargs)
+        first_model, first_env, first_kwargs = loaded[paths[0]]
+        n_agents = make_team_size(first_env, first_kwargs)
+        if args.attention and not 0 <= args.agent < n_agents:
+            raise ValueError(f"--agent must be in 0..{n_agents - 1} for a team of {n_agents}, got {args.agent}")
+        if baseline_mismatch := [p for p in paths if loaded[p][1] != first_env]:
+            if args.baseline:
+                raise ValueError(f"--baseline compares models of one scenario, but {baseline_mismatch[0]} is not {first_env}")
+        for path in paths:
+            model, env_name, env_kwargs = loaded[path]
             result = run_episodes(
                 model,
                 env_name,
@@ -232,14 +337,35 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         text = json.dumps([r.to_json() for r in rows], indent=1) if args.format == "json" else table + "\n"
         pathlib.Path(args.out).write_text(text)
     first = paths[0]
-    if args.render or args.attention:
-        from sb3_macd.visualize import attention_plot, record_episode
+    if args.render or args.attention or args.plot:
+        from sb3_macd.visualize import attention_plot, learning_curves_plot, record_episode
 
         model, env_name, env_kwargs = loaded[first]
+        deterministic = not args.stochastic
         if args.render:
-            record_episode(model, env_name, env_kwargs, args.render, seed=args.seed)
+            record_episode(
+                model,
+                env_name,
+                env_kwargs,
+                args.render,
+                seed=args.seed,
+                deterministic=deterministic,
+                show_comm_range=args.show_comm_range,
+            )
             print(f"wrote {args.render}")
         if args.attention:
-            attention_plot(model, env_name, env_kwargs, args.attention, agent=args.agent, seed=args.seed)
+            attention_plot(
+                model, env_name, env_kwargs, args.attention, agent=args.agent, seed=args.seed, deterministic=deterministic
+            )
             print(f"wrote {args.attention}")
+        if args.plot:
+            learning_curves_plot(curves, args.plot)
+            print(f"wrote {args.plot}")
     return 0
+
+
+def make_team_size(env_name: str, env_kwargs: dict[str, Any]) -> int:
+    from sb3_macd.training import TEAM_SIZE_KEY, _default_kwarg
+
+    key = TEAM_SIZE_KEY[env_name]
+    return int(env_kwargs.get(key, _default_kwarg(env_name, key)))

@@ -120,29 +120,37 @@ def run_episodes(
     return EpisodeResults(name, **arrays)
 
 
-def _act(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Actions, and per env the kept and in-range edges summed over agents (self excluded), from one pass.
-
-    The edges come from the policy's own forward pass (a MACDPolicy); for any other model they are NaN.
-    """
+def policy_pass(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, Any]:
+    """Actions ``(B, N)`` and, for a MACDPolicy, the ``CommOutput`` of the same forward pass (else None)."""
     import torch as th
 
     from sb3_macd.policies import MACDPolicy
 
     policy = getattr(model, "policy", None)
-    n = obs["obs"].shape[1]
-    off_diagonal = 1.0 - np.eye(n)
-    candidates = (obs["comm"] * off_diagonal).sum(axis=(1, 2))
+    batch = obs["obs"].shape[0]
     if not isinstance(policy, MACDPolicy):
         actions, _ = model.predict(obs, deterministic=deterministic)
-        return actions, np.full(len(candidates), np.nan), candidates
+        return np.asarray(actions).reshape(batch, -1), None
     policy.set_training_mode(False)
-    with th.no_grad(), policy.at_team_size(n):
+    with th.no_grad(), policy.at_team_size(obs["obs"].shape[1]):
         obs_tensor, _ = policy.obs_to_tensor(obs)
         distribution, _, comm = policy._run(obs_tensor, deterministic)
         actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()
+    return actions.reshape(batch, -1), comm
+
+
+def _act(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Actions, and per env the kept and in-range edges summed over agents (self excluded), from one pass.
+
+    The edges come from the policy's own forward pass (a MACDPolicy); for any other model they are NaN.
+    """
+    off_diagonal = 1.0 - np.eye(obs["obs"].shape[1])
+    candidates = (obs["comm"] * off_diagonal).sum(axis=(1, 2))
+    actions, comm = policy_pass(model, obs, deterministic)
+    if comm is None:
+        return actions, np.full(len(candidates), np.nan), candidates
     kept = (comm.edges.cpu().numpy() * off_diagonal).sum(axis=(1, 2))
-    return actions.reshape(len(candidates), -1), kept, candidates
+    return actions, kept, candidates
 
 
 def welch_mark(sample: np.ndarray, baseline: np.ndarray, higher_is_better: bool, alpha: float = 0.05) -> str:

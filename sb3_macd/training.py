@@ -291,7 +291,7 @@ def _read_best(run_dir: pathlib.Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
-def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path) -> MACDPPO:
+def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
     algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
     policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
     return MACDPPO(
@@ -300,7 +300,8 @@ def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path) -> MACD
         policy_kwargs=policy_kwargs,
         seed=config["seed"],
         tensorboard_log=str(run_dir / "tb"),
-        verbose=0,
+        verbose=verbose,
+        device=device,
         **algo_kwargs,
     )
 
@@ -318,6 +319,8 @@ def train(
     resume: str | os.PathLike | None = None,
     init_from: str | os.PathLike | None = None,
     progress: bool = True,
+    device: str = "cpu",
+    verbose: int = 0,
 ) -> pathlib.Path:
     """Train as ``config`` says into ``run_dir``; return the path of the final model.
 
@@ -328,6 +331,8 @@ def train(
 
     :param resume: a checkpoint to continue: timestep count, optimizer state, schedules and curriculum stage
     :param init_from: a model (any team size, same observation width) whose weights start this run
+    :param device: torch device
+    :param verbose: SB3 verbosity
     """
     import torch as th
 
@@ -367,9 +372,9 @@ def train(
         previous = model.get_vec_normalize_env() if model is not None else None
         env = stage_env(index, previous.ret_rms if previous is not None else reward_stats)
         if model is None and resume is not None:
-            model = MACDPPO.load(resume, env=env, tensorboard_log=str(run_dir / "tb"))
+            model = MACDPPO.load(resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose)
         elif model is None:
-            model = build_model(config, env, run_dir)
+            model = build_model(config, env, run_dir, device=device, verbose=verbose)
             if init_from is not None:
                 warm_start(model, MACDPPO.load(init_from, env=env, device="cpu"))
         else:
@@ -395,8 +400,80 @@ def train(
         if not last_stage and not monitor.reached_threshold:
             print(f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
             break
-    assert model is not None
-    return atomic_save(model, run_dir / "model.zip")
+    assert model is not None and model.scenario_config is not None
+    final = atomic_save(model, run_dir / "model.zip")
+    finish_run(run_dir, config, model, incomplete=sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1)
+    return final
+
+
+def finish_run(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool) -> None:
+    """Evaluate the final model on the validation seeds, record it in training.json, and write the model card."""
+    from sb3_macd.evaluation import results_table
+
+    kwargs = model.scenario_config["env_kwargs"]
+    result = run_episodes(model, config["env"], kwargs, config["eval_episodes"], seed=VALIDATION_SEED, name="model")
+    summary = result.summary()
+    path = run_dir / "training.json"
+    record = json.loads(path.read_text())
+    record.update(
+        team_size=int(kwargs.get(TEAM_SIZE_KEY[config["env"]], _default_kwarg(config["env"], TEAM_SIZE_KEY[config["env"]]))),
+        curriculum_incomplete=bool(incomplete),
+        curriculum_threshold=config["curriculum_threshold"],
+        final_evaluation={
+            "episodes": int(summary["episodes"]),
+            "success": summary["success_mean"] / 100,
+            "steps": summary["steps_mean"],
+            "reward": summary["reward_mean"],
+            "messages": summary["messages_mean"],
+            "kept_fraction": summary["kept_fraction"],
+        },
+    )
+    path.write_text(json.dumps(record, indent=1))
+    write_model_card(run_dir, config, model, record, results_table([result]))
+
+
+def write_model_card(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, record: dict, table: str) -> None:
+    """``README.md`` in the run folder: what was trained, how, how well, and how to load it."""
+    method = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all agents", "none": "no communication"}
+    kwargs = model.scenario_config["env_kwargs"]
+    lines = [
+        f"# {run_dir.name}",
+        "",
+        f"**{method[config['method']]}** on **{config['env']}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
+        f" trained by `train.py` (sb3-macd) for {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min"
+        f" ({record['machine']}).",
+        "",
+    ]
+    if record["curriculum_incomplete"]:
+        lines += [
+            f"The curriculum {config['curriculum']} stopped at team size {record['team_size']}: this model is trained "
+            "for that size.",
+            "",
+        ]
+    lines += [
+        f"## Evaluation ({record['final_evaluation']['episodes']} validation episodes, deterministic)",
+        "",
+        table,
+        "",
+        "`python evaluate.py model.zip` gives the paper's table on the evaluation seeds (100 episodes).",
+        "",
+        "## Load it",
+        "",
+        "```python",
+        "from sb3_macd import MACDPPO, make_vec_env",
+        "",
+        f'env = make_vec_env("{config["env"]}", 4, {", ".join(f"{k}={v!r}" for k, v in kwargs.items())})',
+        f'model = MACDPPO.load("{run_dir.name}/model.zip", env=env)  # PPO.load works too, for acting',
+        "actions, _ = model.predict(env.reset(), deterministic=True)",
+        "```",
+        "",
+        "## Recipe (`config.yaml`)",
+        "",
+        "```yaml",
+        yaml.safe_dump(config, sort_keys=False).strip(),
+        "```",
+    ]
+    (run_dir / "README.md").write_text("\n".join(lines) + "\n")
 
 
 #: Parameters a warm start may leave at their fresh initialisation: the CDN's map f, whose
