@@ -47,6 +47,16 @@ SETTINGS: dict[str, tuple[str, dict, dict]] = {
     "mono_cost": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"comm_coef": 0.1}),
     "mono_target50": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.5}),
     "mono_target25": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.25}),
+    "mono_target40_fast_enc": (
+        "macd",
+        {"edge_fn": "monotone", "kl_norm": True},
+        {"target_kept_fraction": 0.4, "lagrange_lr": 0.5, "cost_through_kl": True},
+    ),
+    "mono_target50_enc": (
+        "macd",
+        {"edge_fn": "monotone", "kl_norm": True},
+        {"target_kept_fraction": 0.5, "cost_through_kl": True},
+    ),
     "mono_target50_fast": (
         "macd",
         {"edge_fn": "monotone", "kl_norm": True},
@@ -126,6 +136,31 @@ def read_tensorboard(run_dir: pathlib.Path) -> dict[str, list[list[float]]]:
     return curves
 
 
+#: cognition differences at which f's margin is reported
+PROFILE_KL = (0.0, 0.01, 0.1, 1.0, 10.0, 1000.0)
+
+
+def edge_map_profile(model) -> dict | None:
+    """f's keep-minus-drop margin at fixed KLs, P(keep) = sigmoid(margin) and the straight-through gradient
+    factor d sigmoid / d margin = p (1 - p) there: how hard the filter can still learn to drop an edge."""
+    import torch as th
+
+    if model.policy.comm_mode != "cdn":
+        return None
+    cdn = model.policy.features_extractor.cdn.eval()
+    with th.no_grad():
+        kl = th.tensor(PROFILE_KL).reshape(1, 1, -1)
+        margin = cdn.edge_fn(cdn.edge_input(kl, th.ones(1, 1, 1))).flatten()
+    p = th.sigmoid(margin)
+    return {
+        "kl": list(PROFILE_KL),
+        "margin": [round(float(m), 3) for m in margin],
+        "p_keep": [round(float(v), 6) for v in p],
+        "st_gradient": [float(f"{float(v):.3g}") for v in p * (1 - p)],
+        "kl_scale": float(cdn.kl_scale) if cdn.kl_norm else None,
+    }
+
+
 def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -> dict:
     config, init = cell_config(scenario, setting, timesteps, threads)
     run_dir = OUT / f"{scenario}_{setting}"
@@ -155,6 +190,7 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
         "summary": result.summary(),
         "episodes": result.to_json()["episodes"],
         "curves": read_tensorboard(run_dir),
+        "edge_map": edge_map_profile(model),
     }
     STORE.mkdir(parents=True, exist_ok=True)
     (STORE / f"{scenario}_{setting}.json").write_text(json.dumps(record))
@@ -185,7 +221,8 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "first shipped models; `mono` = non-increasing f with a learned threshold and slope on the normalised KL;",
         "`_cost` adds `comm_coef` 0.1; `_target50`/`_target25` hold the expected kept fraction at 0.5/0.25 with a",
         "Lagrange multiplier (`lagrange_lr` 0.05); `_target50_fast`/`_target40_fast` hold 0.5/0.4 with `lagrange_lr`",
-        "0.5; `_tau` anneals the Gumbel temperature 1 -> 0.3.",
+        "0.5; `_tau` anneals the Gumbel temperature 1 -> 0.3. The cost's gradient reaches only f, except in `_enc`",
+        "cells (`cost_through_kl=True`), where it also reaches the cognitions through the KL.",
         "",
     ]
     for scenario in ("nav6", "nav15", "pp5v2"):
@@ -255,14 +292,43 @@ def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     return lines
 
 
+def profile_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    rows = [(key, r["edge_map"]) for key, r in sorted(records.items()) if r.get("edge_map")]
+    if not rows:
+        return []
+    header = " | ".join(f"KL={kl:g}" for kl in PROFILE_KL)
+    lines = [
+        "**The learned map f at the end of each MACD-RL run**: keep-minus-drop margin f, and in brackets the",
+        "straight-through gradient factor p(1 - p) with p = sigmoid(f) = P(keep). A margin of +10 keeps an edge with",
+        "probability 0.99995 and passes back 5e-5 of the gradient: the filter can no longer learn to drop anything.",
+        "",
+        f"| run | {header} |",
+        "|---|" + "---|" * len(PROFILE_KL),
+    ]
+    for (scenario, setting), profile in rows:
+        cells = " | ".join(f"{m:+.2f} ({g:.2g})" for m, g in zip(profile["margin"], profile["st_gradient"]))
+        lines.append(f"| {scenario} / {setting} | {cells} |")
+    return lines + [""]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cell", nargs=2, metavar=("SCENARIO", "SETTING"), help=f"{sorted(SCENARIOS)} x {sorted(SETTINGS)}")
     parser.add_argument("--timesteps", type=int, help="override the scenario's budget")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--report", action="store_true", help="write the tables from benchmarks/filter/*.json")
+    parser.add_argument("--profile", action="store_true", help="add f's profile to stored results that lack it")
     parser.add_argument("--no-write", action="store_true", help="with --report: print only")
     args = parser.parse_args()
+    if args.profile:
+        from sb3_macd.ppo import MACDPPO
+
+        for path in sorted(STORE.glob("*.json")):
+            record = json.loads(path.read_text())
+            model_path = OUT / f"{record['scenario']}_{record['setting']}" / "model.zip"
+            if "edge_map" not in record and model_path.is_file():
+                record["edge_map"] = edge_map_profile(MACDPPO.load(model_path, device="cpu"))
+                path.write_text(json.dumps(record))
     if args.cell:
         scenario, setting = args.cell
         if scenario not in SCENARIOS or setting not in SETTINGS:
@@ -271,7 +337,7 @@ def main() -> None:
     if args.report:
         records = load_records()
         publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write)
-        publish("filter_diagnosis", diagnosis_lines(records), write=not args.no_write)
+        publish("filter_diagnosis", diagnosis_lines(records) + profile_lines(records), write=not args.no_write)
 
 
 if __name__ == "__main__":

@@ -43,6 +43,9 @@ class MACDPPO(PPO):
         fraction holds it near this target: after each update ``lambda += lagrange_lr * (kept - target)``,
         clipped at 0, and the loss gains ``lambda * kept``. None disables it.
     :param lagrange_lr: step size of that multiplier per update
+    :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
+        the map f. Off by default: on navigation N=15 it pushed the posteriors apart (in-range KL 2.5 -> 70) and
+        the policy collapsed (benchmarks/RESULTS.md); kept for that ablation.
     :param tau_final: if set, the Gumbel temperature anneals linearly from the policy's ``tau`` to this over
         the training run (a hard straight-through sample keeps with ``sigmoid(f)`` at every temperature, so
         this changes the filter's gradient only)
@@ -61,6 +64,7 @@ class MACDPPO(PPO):
         target_kept_fraction: float | None = None,
         lagrange_lr: float = 0.05,
         tau_final: float | None = None,
+        cost_through_kl: bool = False,
         **kwargs: Any,
     ) -> None:
         if ratio_mode not in RATIO_MODES:
@@ -78,6 +82,7 @@ class MACDPPO(PPO):
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
         self.lagrange_lr = float(lagrange_lr)
         self.tau_final = None if tau_final is None else float(tau_final)
+        self.cost_through_kl = bool(cost_through_kl)
         #: the Lagrange multiplier of target_kept_fraction (saved with the model, so a resume continues it)
         self.lagrange_multiplier = 0.0
         self._tau_initial: float | None = None
@@ -183,7 +188,8 @@ class MACDPPO(PPO):
                     logs["prior"].append(cdn.prior_kl.item())
                     if use_cd:
                         loss = loss + self.cd_coef * cd_loss
-                    expected_kept, kl_mean, kl_median = in_range_statistics(cdn.keep_prob, cdn.kl, obs["comm"])
+                    keep_prob = th.sigmoid(cdn.keep_margin) if self.cost_through_kl else cdn.keep_prob
+                    expected_kept, kl_mean, kl_median = in_range_statistics(keep_prob, cdn.kl, obs["comm"])
                     if cost > 0 and expected_kept is not None:
                         loss = loss + cost * expected_kept
                     if expected_kept is not None:

@@ -18,7 +18,6 @@ import io
 import json
 import os
 import pathlib
-import pickle
 import platform
 import time
 from collections import deque
@@ -144,9 +143,47 @@ def _atomic_write(path: pathlib.Path, payload: bytes) -> None:
 
 
 def normalizer_path(model_path: str | os.PathLike) -> pathlib.Path:
-    """Where the reward normaliser's statistics of a saved model live: ``<model>.vecnormalize.pkl``."""
+    """Where the reward normaliser's statistics of a saved model live: ``<model>.normalizer.json``."""
     path = pathlib.Path(model_path)
-    return path.with_name(path.stem + ".vecnormalize.pkl")
+    return path.with_name(path.stem + ".normalizer.json")
+
+
+def normalizer_state(normalizer: VecNormalize) -> dict[str, Any]:
+    """The reward normaliser as plain JSON (no pickle): running return statistics and its settings."""
+    rms = normalizer.ret_rms
+    return {
+        "format": "sb3_macd.normalizer/1",
+        "ret_rms": {"mean": float(np.asarray(rms.mean)), "var": float(np.asarray(rms.var)), "count": float(rms.count)},
+        "gamma": float(normalizer.gamma),
+        "epsilon": float(normalizer.epsilon),
+        "clip_reward": float(normalizer.clip_reward),
+    }
+
+
+def read_normalizer(path: str | os.PathLike) -> Any:
+    """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s JSON; ``ValueError`` if malformed."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    try:
+        state = json.loads(pathlib.Path(path).read_text())
+        stats = state["ret_rms"]
+        rms = RunningMeanStd(shape=())
+        rms.mean, rms.var, rms.count = np.float64(stats["mean"]), np.float64(stats["var"]), float(stats["count"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{path} is not a normaliser file written by train.py ({error})") from None
+    if not (np.isfinite(rms.var) and rms.var >= 0 and rms.count > 0):
+        raise ValueError(f"{path}: normaliser statistics out of range ({stats})")
+    return rms
+
+
+def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
+    """An SB3 ``VecNormalize`` (reward normalisation only, as in training) over ``venv`` from a normaliser JSON."""
+    state = json.loads(pathlib.Path(path).read_text())
+    env = VecNormalize(
+        venv, norm_obs=False, norm_reward=True, gamma=state["gamma"], epsilon=state["epsilon"], clip_reward=state["clip_reward"]
+    )
+    env.ret_rms = read_normalizer(path)
+    return env
 
 
 def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
@@ -155,10 +192,10 @@ def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     buffer = io.BytesIO()
     model.save(buffer)
-    _atomic_write(path, buffer.getvalue())
     normalizer = model.get_vec_normalize_env()
     if normalizer is not None:
-        _atomic_write(normalizer_path(path), pickle.dumps(normalizer.ret_rms))
+        _atomic_write(normalizer_path(path), json.dumps(normalizer_state(normalizer)).encode())
+    _atomic_write(path, buffer.getvalue())
     return path
 
 
@@ -366,8 +403,13 @@ def train(
         return env
 
     reward_stats = None
-    if resume is not None and normalizer_path(resume).is_file():
-        reward_stats = pickle.loads(normalizer_path(resume).read_bytes())
+    if resume is not None and config["normalize_reward"]:
+        stats = normalizer_path(resume)
+        if not stats.is_file():
+            legacy = pathlib.Path(resume).with_name(pathlib.Path(resume).stem + ".vecnormalize.pkl")
+            hint = f" ({legacy.name} is an old pickle, not read: pickles can run code)" if legacy.is_file() else ""
+            raise ValueError(f"{resume} has no {stats.name} beside it{hint}: its reward normaliser would restart")
+        reward_stats = read_normalizer(stats)
     for index in range(stage, len(sizes)):
         previous = model.get_vec_normalize_env() if model is not None else None
         env = stage_env(index, previous.ret_rms if previous is not None else reward_stats)

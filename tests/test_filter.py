@@ -55,21 +55,21 @@ def _kept_probability(model, obs):
 def test_a_communication_cost_lowers_the_kept_fraction():
     obs = make_vec_env("navigation", 64, seed=123, n_agents=5).reset()
     kept = {}
-    for comm_coef in (0.0, 2.0):
+    for comm_coef in (0.0, 5.0):
         model = MACDPPO(
             "MACDPolicy",
             nav(),
             n_steps=32,
             batch_size=128,
             n_epochs=4,
-            learning_rate=3e-3,
+            learning_rate=1e-2,
             comm_coef=comm_coef,
             seed=0,
             **TINY,
         )
-        model.learn(1024)
+        model.learn(2048)
         kept[comm_coef] = _kept_probability(model, obs)
-    assert kept[2.0] < kept[0.0] - 0.05, kept
+    assert kept[5.0] < kept[0.0] - 0.05, kept
 
 
 def test_lagrange_multiplier_rises_above_the_target_and_is_saved(tmp_path):

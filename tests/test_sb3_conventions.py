@@ -92,3 +92,40 @@ def test_gymnasium_registration(env_id, kwargs, n):
     while not (terminated or truncated):
         obs, _, terminated, truncated, info = env.step(env.action_space.sample())
     assert "is_success" in info
+
+
+def test_the_normaliser_is_plain_json_that_resume_and_sb3_read(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_macd.training import atomic_save, load_vec_normalize, normalizer_path
+
+    env = VecNormalize(nav(), norm_obs=False, norm_reward=True, gamma=0.97)
+    model = MACDPPO("MACDPolicy", env, **TINY)
+    model.learn(64)
+    path = atomic_save(model, tmp_path / "m.zip")
+    stats = normalizer_path(path)
+    assert stats.name == "m.normalizer.json"
+    restored = load_vec_normalize(stats, nav())
+    assert restored.gamma == 0.97 and restored.ret_rms.count == pytest.approx(env.ret_rms.count)
+    assert restored.ret_rms.var == pytest.approx(env.ret_rms.var)
+
+
+def test_resume_refuses_a_checkpoint_with_only_a_pickled_normaliser(tmp_path):
+    import pickle
+
+    from sb3_macd.training import train
+
+    marker = tmp_path / "executed"
+
+    class Evil:
+        def __reduce__(self):
+            return (marker.write_text, ("yes",))
+
+    MACDPPO("MACDPolicy", nav(), **TINY).save(tmp_path / "ckpt.zip")
+    (tmp_path / "ckpt.vecnormalize.pkl").write_bytes(pickle.dumps(Evil()))
+    config = {"env": "navigation", "env_kwargs": {"n_agents": 3}, "total_timesteps": 64, "n_envs": 2}
+    from sb3_macd.training import DEFAULTS
+
+    with pytest.raises(ValueError, match="pickle"):
+        train({**DEFAULTS, **config}, tmp_path / "run", resume=tmp_path / "ckpt.zip", progress=False)
+    assert not marker.exists()

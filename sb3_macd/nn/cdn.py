@@ -72,7 +72,7 @@ class CDNOutput(NamedTuple):
     logvar: th.Tensor  #: (B, N, C)
     kl: th.Tensor  #: cognition difference KL(q_i || q_j), (B, N, N)
     keep_margin: th.Tensor  #: f(KL) = l_keep - l_drop, (B, N, N)
-    keep_prob: th.Tensor  #: P(keep) = sigmoid(margin) under Gumbel noise, the soft expected edge, (B, N, N)
+    keep_prob: th.Tensor  #: P(keep) = sigmoid(f(KL.detach())): the expected edge, differentiable in f only, (B, N, N)
     edges: th.Tensor  #: kept edges (straight-through 0/1), limited to comm, self kept, (B, N, N)
     recon_loss: th.Tensor  #: L2 reconstruction, summed over features, mean over agents, scalar
     prior_kl: th.Tensor  #: KL(q || N(0, I)), summed over C, mean over agents, scalar
@@ -198,7 +198,11 @@ class CognitionDifferenceNetwork(nn.Module):
         prior_kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1).mean()
 
         kl = pairwise_gaussian_kl(mu, logvar)
-        margin = self.edge_fn(self.edge_input(kl, comm))
+        x = self.edge_input(kl, comm)
+        margin = self.edge_fn(x)
+        # A price on kept edges (MACDPPO's comm_coef / target_kept_fraction) should move the gate, not the
+        # cognitions: through the KL it would push every posterior apart and wreck the encoder.
+        keep_prob = th.sigmoid(self.edge_fn(x.detach()))
         if deterministic:
             keep = (margin > 0).to(obs.dtype)
         else:
@@ -206,4 +210,4 @@ class CognitionDifferenceNetwork(nn.Module):
         n = obs.shape[1]
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         edges = keep * comm * (1.0 - eye) + eye
-        return CDNOutput(hidden, cognition, mu, logvar, kl, margin, th.sigmoid(margin), edges, recon_loss, prior_kl)
+        return CDNOutput(hidden, cognition, mu, logvar, kl, margin, keep_prob, edges, recon_loss, prior_kl)
