@@ -71,6 +71,9 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
     p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
     p.add_argument("--seeds", type=int, nargs="+", help="train one run per seed, one after the other (overrides --seed)")
+    p.add_argument(
+        "--trust-model", action="store_true", help="load --resume/--init-from with SB3's unpickling (see README, Security)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -171,6 +174,7 @@ def train_main(argv: list[str] | None = None) -> int:
                 progress=not args.no_progress,
                 device=args.device,
                 verbose=args.verbose,
+                trusted=args.trust_model,
             )
             print_training_summary(final)
     except TrainingInterrupted as stop:
@@ -249,6 +253,7 @@ def evaluate_parser() -> argparse.ArgumentParser:
     p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
     p.add_argument("--plot", metavar="FILE.png", help="learning curves of the models' runs (their evaluations.jsonl)")
     p.add_argument("--threads", type=int)
+    p.add_argument("--trust-model", action="store_true", help="load with SB3's unpickling (see README, Security)")
     return p
 
 
@@ -277,7 +282,7 @@ def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, 
     env_kwargs = dict(trained.get("env_kwargs", {}))
     env_kwargs.update(_team_overrides(args, env_name))
     env = make_vec_env(env_name, 1, **env_kwargs)
-    model = MACDPPO.load(path, env=env, device="cpu")
+    model = MACDPPO.load(path, env=env, device="cpu", trusted=args.trust_model)
     return model, env_name, env_kwargs
 
 

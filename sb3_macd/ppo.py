@@ -280,34 +280,41 @@ class MACDPPO(PPO):
         env: Any = None,
         device: th.device | str = "auto",
         custom_objects: dict[str, Any] | None = None,
+        trusted: bool = False,
         **kwargs: Any,
     ) -> MACDPPO:
-        """SB3's ``load``, plus: with ``env`` of another team size N, the model is set to the env's spaces.
+        """SB3's ``load`` without running code from the file, and at any team size.
 
-        The policy's weights do not depend on N, only on the per-agent observation width D; a model whose D
-        differs from the env's raises a ``ValueError`` that says so.
+        By default nothing in the zip is unpickled (:mod:`sb3_macd.serialization`): the weights load with
+        ``weights_only=True``, the spaces are rebuilt from the recorded scenario (or ``env``), schedules are
+        constants (``train.py --resume`` sets them again from the run's config). ``trusted=True`` is SB3's own
+        loading, which unpickles the file's objects: only for files you trust.
+
+        With ``env`` of another team size N the model is set to the env's spaces. The policy's weights do not
+        depend on N, only on the per-agent observation width D; a model whose D differs from the env's raises a
+        ``ValueError`` that says so.
         """
-        data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=custom_objects)
-        if isinstance(path, io.BufferedIOBase):
-            path.seek(0)
-        policy_kwargs = (data or {}).get("policy_kwargs") or {}
-        macd = _is_macd_policy((data or {}).get("policy_class"))
-        if macd and policy_kwargs.get("comm", "cdn") == "cdn" and "edge_fn" not in policy_kwargs:
+        from sb3_macd.serialization import read_data, safe_custom_objects
+
+        data = read_data(path)
+        objects: dict[str, Any] = {} if trusted else safe_custom_objects(path, env)
+        objects.update(custom_objects or {})
+        policy_kwargs = data.get("policy_kwargs") if isinstance(data.get("policy_kwargs"), dict) else {}
+        module = data.get("policy_class", {}).get("__module__") if isinstance(data.get("policy_class"), dict) else None
+        if module == "sb3_macd.policies" and policy_kwargs.get("comm", "cdn") == "cdn" and "edge_fn" not in policy_kwargs:
             # Saved before the monotone filter existed: the unconstrained f, no KL normalisation.
-            legacy = {**policy_kwargs, "edge_fn": "mlp", "kl_norm": False}
-            custom_objects = {**(custom_objects or {}), "policy_kwargs": legacy}
+            objects["policy_kwargs"] = {**policy_kwargs, "edge_fn": "mlp", "kl_norm": False}
         if env is not None:
-            saved = (data or {}).get("observation_space")
+            saved = objects.get("observation_space")
+            if saved is None:
+                saved_data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=objects)
+                saved = (saved_data or {}).get("observation_space")
             if saved is not None and saved != env.observation_space:
                 check_same_observation_width(saved, env.observation_space)
-                custom_objects = {
-                    **(custom_objects or {}),
-                    "observation_space": env.observation_space,
-                    "action_space": env.action_space,
-                }
-            if isinstance(path, io.BufferedIOBase):
-                path.seek(0)
-        return super().load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+            objects["observation_space"], objects["action_space"] = env.observation_space, env.action_space
+        if isinstance(path, io.BufferedIOBase):
+            path.seek(0)
+        return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
 
 
 def check_normalisation(env: Any) -> None:

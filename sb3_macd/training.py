@@ -180,7 +180,12 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
     """An SB3 ``VecNormalize`` (reward normalisation only, as in training) over ``venv`` from a normaliser JSON."""
     state = json.loads(pathlib.Path(path).read_text())
     env = VecNormalize(
-        venv, norm_obs=False, norm_reward=True, gamma=state["gamma"], epsilon=state["epsilon"], clip_reward=state["clip_reward"]
+        venv,
+        norm_obs=False,
+        norm_reward=True,
+        gamma=state["gamma"],
+        epsilon=state["epsilon"],
+        clip_reward=state["clip_reward"],
     )
     env.ret_rms = read_normalizer(path)
     return env
@@ -343,6 +348,18 @@ def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device:
     )
 
 
+def apply_schedules(model: MACDPPO, config: dict[str, Any]) -> None:
+    """Set the learning-rate and clip-range schedules from the config (a safely loaded model has constants)."""
+    from stable_baselines3.common.utils import FloatSchedule
+
+    algo = config["algo_kwargs"]
+    model.learning_rate = parse_schedule(algo.get("learning_rate", 3e-4))
+    model._setup_lr_schedule()
+    model.clip_range = FloatSchedule(parse_schedule(algo.get("clip_range", 0.2)))
+    vf = algo.get("clip_range_vf")
+    model.clip_range_vf = None if vf is None else FloatSchedule(parse_schedule(vf))
+
+
 def stage_kwargs(config: dict[str, Any], size: int | None) -> dict[str, Any]:
     kwargs = dict(config["env_kwargs"])
     if size is not None:
@@ -358,6 +375,7 @@ def train(
     progress: bool = True,
     device: str = "cpu",
     verbose: int = 0,
+    trusted: bool = False,
 ) -> pathlib.Path:
     """Train as ``config`` says into ``run_dir``; return the path of the final model.
 
@@ -370,6 +388,7 @@ def train(
     :param init_from: a model (any team size, same observation width) whose weights start this run
     :param device: torch device
     :param verbose: SB3 verbosity
+    :param trusted: load ``resume`` / ``init_from`` with SB3's unpickling (files you trust only)
     """
     import torch as th
 
@@ -414,11 +433,14 @@ def train(
         previous = model.get_vec_normalize_env() if model is not None else None
         env = stage_env(index, previous.ret_rms if previous is not None else reward_stats)
         if model is None and resume is not None:
-            model = MACDPPO.load(resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose)
+            model = MACDPPO.load(
+                resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose, trusted=trusted
+            )
+            apply_schedules(model, config)
         elif model is None:
             model = build_model(config, env, run_dir, device=device, verbose=verbose)
             if init_from is not None:
-                warm_start(model, MACDPPO.load(init_from, env=env, device="cpu"))
+                warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
         else:
             model.set_env(env)
         kwargs = stage_kwargs(config, sizes[index])
@@ -555,10 +577,10 @@ def _record_training(run_dir: pathlib.Path, model: MACDPPO, seconds: float) -> N
 
 def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
     """The scenario a saved model was trained on (``{"env", "env_kwargs", "method", "stage"}``), if recorded."""
-    from stable_baselines3.common.save_util import load_from_zip_file
+    from sb3_macd.serialization import read_data
 
-    data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
-    return (data or {}).get("scenario_config")
+    scenario = read_data(path).get("scenario_config")  # plain JSON: nothing is unpickled
+    return scenario if isinstance(scenario, dict) else None
 
 
 class TrainingInterrupted(Exception):

@@ -1,0 +1,136 @@
+"""Reading model zips without running code from them.
+
+An SB3 zip stores its weights as ``.pth`` files (SB3 reads them with ``torch.load(weights_only=True)``) and
+everything else in a JSON ``data`` file, where objects JSON cannot hold (spaces, the policy class, schedules,
+buffers) are cloudpickled under ``":serialized:"``. Unpickling those runs whatever code the file's author put
+there. Here every serialized entry is replaced before SB3 sees it (SB3's ``custom_objects``): the spaces are
+rebuilt from the recorded scenario (or their readable description), the policy class is ours after checking
+the name the file gives, schedules are constants, the rest is dropped (SB3 recreates it on ``learn``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pathlib
+import re
+import zipfile
+from typing import Any
+
+#: What our files may carry that plain SB3 ignores (not ``.pth``): written with the model, as one archive.
+EXTRA_FILES = ("sb3_macd/normalizer.json", "sb3_macd/run_state.json")
+
+
+def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
+    if isinstance(path, io.BufferedIOBase):
+        path.seek(0)
+        return zipfile.ZipFile(path)
+    path = pathlib.Path(path)
+    if path.suffix != ".zip" and not path.is_file() and path.with_suffix(".zip").is_file():
+        path = path.with_suffix(".zip")  # SB3 accepts the name without .zip
+    return zipfile.ZipFile(path)
+
+
+def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
+    """The zip's ``data`` as plain JSON (serialized entries stay as their JSON description, never unpickled).
+
+    :raises ValueError: when ``path`` is not a readable SB3 model zip
+    """
+    try:
+        with _open(path) as archive:
+            data = json.loads(archive.read("data"))
+            archive.getinfo("policy.pth")
+    except FileNotFoundError:
+        raise
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as error:
+        raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
+    finally:
+        if isinstance(path, io.BufferedIOBase):
+            path.seek(0)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: its data entry is not a JSON object")
+    return data
+
+
+def read_extra(path: str | os.PathLike, name: str) -> dict[str, Any] | None:
+    """One of :data:`EXTRA_FILES` from the zip, or None when absent."""
+    with _open(path) as archive:
+        if name not in archive.namelist():
+            return None
+        return json.loads(archive.read(name))
+
+
+def add_extras(zip_bytes: bytes, extras: dict[str, dict[str, Any]]) -> bytes:
+    """Append JSON files to an in-memory SB3 zip (SB3 ignores files that are not ``.pth``)."""
+    buffer = io.BytesIO(zip_bytes)
+    with zipfile.ZipFile(buffer, "a", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, payload in extras.items():
+            archive.writestr(name, json.dumps(payload))
+    return buffer.getvalue()
+
+
+def is_serialized(value: Any) -> bool:
+    return isinstance(value, dict) and ":serialized:" in value
+
+
+def _spaces_from_description(data: dict[str, Any]) -> tuple[Any, Any] | None:
+    """``(N, D)`` and the action count read from the spaces' readable description, e.g. ``Box(-inf, inf, (6, 36))``."""
+    from sb3_macd.envs.vec import joint_spaces
+
+    obs, act = data.get("observation_space"), data.get("action_space")
+    if not (isinstance(obs, dict) and isinstance(act, dict)):
+        return None
+    match = re.search(r"'obs': Box\([^()]*\((\d+), (\d+)\)", str(obs.get("spaces", "")))
+    nvec = re.findall(r"\d+", str(act.get("nvec", "")))
+    if not match or not nvec or len(set(nvec)) != 1 or len(nvec) != int(match.group(1)):
+        return None
+    return joint_spaces(int(match.group(1)), int(match.group(2)), int(nvec[0]))
+
+
+def _constant_schedule(description: Any, default: float) -> Any:
+    from stable_baselines3.common.utils import ConstantSchedule
+
+    match = re.search(r"ConstantSchedule\(val=([-+0-9.eE]+)\)", json.dumps(description))
+    return ConstantSchedule(float(match.group(1)) if match else default)
+
+
+def safe_custom_objects(path: str | os.PathLike | io.BufferedIOBase, env: Any = None) -> dict[str, Any]:
+    """``custom_objects`` for SB3's ``load`` that leave nothing of ``path`` to unpickle.
+
+    :param env: the env the model will run in; its spaces are used when the file records no scenario
+    :raises ValueError: for a policy class that is not MACDPolicy, or spaces that cannot be rebuilt
+    """
+    from stable_baselines3.common.buffers import DictRolloutBuffer
+
+    from sb3_macd.envs.vec import make_vec_env
+    from sb3_macd.policies import MACDPolicy
+
+    data = read_data(path)
+    policy = data.get("policy_class")
+    module = policy.get("__module__") if isinstance(policy, dict) else None
+    if module != "sb3_macd.policies":
+        raise ValueError(
+            f"{path}: its policy class comes from module {module!r}, not sb3_macd.policies; if you trust the file, "
+            "load it with trusted=True (evaluate.py/train.py: --trust-model)"
+        )
+    # The spaces the model was trained with: its readable description, else its recorded scenario, else env's.
+    spaces = _spaces_from_description(data)
+    if spaces is None and isinstance(data.get("scenario_config"), dict):
+        scenario = data["scenario_config"]
+        probe = make_vec_env(scenario["env"], 1, **scenario.get("env_kwargs", {}))
+        spaces = (probe.observation_space, probe.action_space)
+    if spaces is None and env is not None:
+        spaces = (env.observation_space, env.action_space)
+    if spaces is None:
+        raise ValueError(f"{path} records no scenario and no readable spaces: pass env=, or trusted=True")
+    objects: dict[str, Any] = {key: None for key, value in data.items() if is_serialized(value)}
+    objects.update(policy_class=MACDPolicy, observation_space=spaces[0], action_space=spaces[1])
+    if "rollout_buffer_class" in objects:
+        objects["rollout_buffer_class"] = DictRolloutBuffer
+    for key, default in (("learning_rate", 0.0), ("lr_schedule", 0.0), ("clip_range", 0.2)):
+        if key in objects:
+            objects[key] = _constant_schedule(data[key], default)
+    if "clip_range_vf" in objects:
+        objects["clip_range_vf"] = None
+    return objects
