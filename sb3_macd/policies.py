@@ -130,7 +130,9 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
             self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
         self.scn = SoftCommunicationNetwork(hidden_dim, n_heads, n_hops)
 
-    def communicate(self, observations: dict[str, th.Tensor], deterministic: bool = False) -> CommOutput:
+    def communicate(
+        self, observations: dict[str, th.Tensor], deterministic: bool = False, edge_noise: th.Tensor | None = None
+    ) -> CommOutput:
         obs, comm = observations["obs"], observations["comm"]
         if obs.shape[-1] != self.obs_dim:
             raise ValueError(f"this policy expects per-agent observations of width {self.obs_dim}, got {obs.shape[-1]}")
@@ -138,7 +140,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         cdn_out = None
         if self.comm == "cdn":
-            cdn_out = self.cdn(obs, comm, deterministic=deterministic)
+            cdn_out = self.cdn(obs, comm, deterministic=deterministic, edge_noise=edge_noise)
             nodes = self.node(th.cat([cdn_out.hidden, cdn_out.cognition], dim=-1))
             edges = cdn_out.edges
         else:
@@ -314,15 +316,20 @@ class MACDPolicy(ActorCriticPolicy):
         return self.features_extractor.comm
 
     # -- one pass through everything ---------------------------------------------------------------
-    def _run(self, obs: PyTorchObs, deterministic: bool) -> tuple[SharedCategoricalDistribution, th.Tensor, CommOutput]:
+    def _run(
+        self, obs: PyTorchObs, deterministic: bool, edge_noise: th.Tensor | None = None
+    ) -> tuple[SharedCategoricalDistribution, th.Tensor, CommOutput]:
         preprocessed = {key: value.float() for key, value in obs.items()}
-        out = self.features_extractor.communicate(preprocessed, deterministic=deterministic)
+        out = self.features_extractor.communicate(preprocessed, deterministic=deterministic, edge_noise=edge_noise)
         latent_pi, latent_vf = self.mlp_extractor(out.states)
         distribution = self.action_dist.proba_distribution(self.action_net(latent_pi))
         return distribution, self.value_net(latent_vf), out
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        distribution, values, _ = self._run(obs, deterministic)
+        distribution, values, out = self._run(obs, deterministic)
+        # The noise of the edges these actions were taken with, for the rollout buffer (other passes, such as
+        # SB3's value bootstrap at a time limit, draw their own noise and must not replace it).
+        self.rollout_edge_noise = None if out.cdn is None or deterministic else self.features_extractor.cdn.last_edge_noise
         actions = distribution.get_actions(deterministic=deterministic)
         return actions, values, distribution.log_prob(actions)
 
@@ -336,9 +343,14 @@ class MACDPolicy(ActorCriticPolicy):
         distribution, values, _ = self._run(obs, deterministic=False)
         return values, distribution.log_prob(actions), distribution.entropy()
 
-    def evaluate_actions_detailed(self, obs: PyTorchObs, actions: th.Tensor) -> EvaluatedActions:
-        """Values, per-agent log-probabilities and entropies, and the communication internals, in one pass."""
-        distribution, values, out = self._run(obs, deterministic=False)
+    def evaluate_actions_detailed(
+        self, obs: PyTorchObs, actions: th.Tensor, edge_noise: th.Tensor | None = None
+    ) -> EvaluatedActions:
+        """Values, per-agent log-probabilities and entropies, and the communication internals, in one pass.
+
+        :param edge_noise: the rollout's edge noise (``"cdn"``): the edges are those the actions were taken with
+        """
+        distribution, values, out = self._run(obs, deterministic=False, edge_noise=edge_noise)
         return EvaluatedActions(values.flatten(), distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
 
     @contextlib.contextmanager

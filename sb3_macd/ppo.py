@@ -15,6 +15,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance
 
+from sb3_macd.buffers import EdgeNoiseRolloutBuffer
 from sb3_macd.policies import MACDPolicy
 
 RATIO_MODES = ("agent", "joint")
@@ -46,6 +47,9 @@ class MACDPPO(PPO):
     :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
         the map f. Off by default: on navigation N=15 it pushed the posteriors apart (in-range KL 2.5 -> 70) and
         the policy collapsed (benchmarks/RESULTS.md); kept for that ablation.
+    :param store_edge_noise: keep the Gumbel noise of the rollout's edges and reuse it in the update, so that
+        PPO's ratio compares the actions under the edges they were taken with (:class:`EdgeNoiseRolloutBuffer`).
+        False resamples the edges in every pass, as before; kept for that ablation.
     :param tau_final: if set, the Gumbel temperature anneals linearly from the policy's ``tau`` to this over
         the training run (a hard straight-through sample keeps with ``sigmoid(f)`` at every temperature, so
         this changes the filter's gradient only)
@@ -65,6 +69,7 @@ class MACDPPO(PPO):
         lagrange_lr: float = 0.05,
         tau_final: float | None = None,
         cost_through_kl: bool = False,
+        store_edge_noise: bool = True,
         **kwargs: Any,
     ) -> None:
         if ratio_mode not in RATIO_MODES:
@@ -83,6 +88,7 @@ class MACDPPO(PPO):
         self.lagrange_lr = float(lagrange_lr)
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
+        self.store_edge_noise = bool(store_edge_noise)
         #: the Lagrange multiplier of target_kept_fraction (saved with the model, so a resume continues it)
         self.lagrange_multiplier = 0.0
         self._tau_initial: float | None = None
@@ -93,7 +99,24 @@ class MACDPPO(PPO):
             # Recorded explicitly, so that load() can tell these models from those saved before f had a choice.
             policy_kwargs.setdefault("edge_fn", "monotone")
             policy_kwargs.setdefault("kl_norm", True)
+        if _is_macd_policy(policy) and isinstance(getattr(env, "observation_space", None), spaces.Dict):
+            kwargs.setdefault("rollout_buffer_class", EdgeNoiseRolloutBuffer)
         super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self._attach_noise_source()
+
+    def _attach_noise_source(self) -> None:
+        if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer):
+            self.rollout_buffer.noise_source = self._rollout_edge_noise if self.store_edge_noise else None
+
+    def _rollout_edge_noise(self) -> np.ndarray | None:
+        """The noise of the edges the policy sampled for the current rollout step (None without a CDN)."""
+        if not isinstance(self.policy, MACDPolicy) or self.policy.comm_mode != "cdn":
+            return None
+        noise = getattr(self.policy, "rollout_edge_noise", None)
+        return None if noise is None else noise.cpu().numpy()
 
     @staticmethod
     def _wrap_env(env: Any, verbose: int = 0, monitor_wrapper: bool = True) -> Any:
@@ -119,6 +142,7 @@ class MACDPPO(PPO):
                 n_envs=self.n_envs,
                 **self.rollout_buffer_kwargs,
             )
+            self._attach_noise_source()
         super().set_env(env, force_reset)
 
     def train(self) -> None:
@@ -138,7 +162,14 @@ class MACDPPO(PPO):
         data = next(self.rollout_buffer.get(batch_size=None))
         actions = data.actions.long()
         total = len(actions)
-        old_agent_log_prob = self._agent_log_probs(data.observations, actions) if self.ratio_mode == "agent" else None
+        edge_noise = None
+        if use_cdn_noise := (isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer) and policy.comm_mode == "cdn"):
+            stored = self.rollout_buffer.noise_of_last_samples()
+            edge_noise = None if stored is None else th.as_tensor(stored, device=self.device)
+        del use_cdn_noise
+        old_agent_log_prob = (
+            self._agent_log_probs(data.observations, actions, edge_noise) if self.ratio_mode == "agent" else None
+        )
 
         logs: dict[str, list[float]] = {
             k: []
@@ -153,7 +184,8 @@ class MACDPPO(PPO):
             for start in range(0, total, self.batch_size):
                 idx = order[start : start + self.batch_size]
                 obs = {key: value[idx] for key, value in data.observations.items()}
-                evaluated = policy.evaluate_actions_detailed(obs, actions[idx])
+                noise = None if edge_noise is None else edge_noise[idx]
+                evaluated = policy.evaluate_actions_detailed(obs, actions[idx], edge_noise=noise)
                 advantages = data.advantages[idx]
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
@@ -265,12 +297,16 @@ class MACDPPO(PPO):
         return cdn.tau
 
     @th.no_grad()
-    def _agent_log_probs(self, observations: dict[str, th.Tensor], actions: th.Tensor) -> th.Tensor:
+    def _agent_log_probs(
+        self, observations: dict[str, th.Tensor], actions: th.Tensor, edge_noise: th.Tensor | None = None
+    ) -> th.Tensor:
         """Per-agent log-probabilities of the rollout's actions under the (not yet updated) policy."""
         chunks = []
         for start in range(0, len(actions), self.batch_size):
-            obs = {key: value[start : start + self.batch_size] for key, value in observations.items()}
-            chunks.append(self.policy.evaluate_actions_detailed(obs, actions[start : start + self.batch_size]).agent_log_prob)
+            part = slice(start, start + self.batch_size)
+            obs = {key: value[part] for key, value in observations.items()}
+            noise = None if edge_noise is None else edge_noise[part]
+            chunks.append(self.policy.evaluate_actions_detailed(obs, actions[part], edge_noise=noise).agent_log_prob)
         return th.cat(chunks)
 
     @classmethod

@@ -101,8 +101,7 @@ def safe_custom_objects(path: str | os.PathLike | io.BufferedIOBase, env: Any = 
     :param env: the env the model will run in; its spaces are used when the file records no scenario
     :raises ValueError: for a policy class that is not MACDPolicy, or spaces that cannot be rebuilt
     """
-    from stable_baselines3.common.buffers import DictRolloutBuffer
-
+    from sb3_macd.buffers import EdgeNoiseRolloutBuffer
     from sb3_macd.envs.vec import make_vec_env
     from sb3_macd.policies import MACDPolicy
 
@@ -127,7 +126,7 @@ def safe_custom_objects(path: str | os.PathLike | io.BufferedIOBase, env: Any = 
     objects: dict[str, Any] = {key: None for key, value in data.items() if is_serialized(value)}
     objects.update(policy_class=MACDPolicy, observation_space=spaces[0], action_space=spaces[1])
     if "rollout_buffer_class" in objects:
-        objects["rollout_buffer_class"] = DictRolloutBuffer
+        objects["rollout_buffer_class"] = EdgeNoiseRolloutBuffer
     for key, default in (("learning_rate", 0.0), ("lr_schedule", 0.0), ("clip_range", 0.2)):
         if key in objects:
             objects[key] = _constant_schedule(data[key], default)

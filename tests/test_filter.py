@@ -156,3 +156,25 @@ def test_evaluation_tables_carry_the_message_columns():
     for fmt in ("markdown", "csv", "json"):
         table = results_table([result], fmt=fmt)
         assert "messages" in table and "candidates" in table and "kept fraction" in table
+
+
+def _approx_kls(store_noise: bool) -> list[float]:
+    from sb3_macd.training import warm_start
+
+    env = make_vec_env("navigation", 4, seed=0, n_agents=15)
+    model = MACDPPO(
+        "MACDPolicy", env, n_steps=32, batch_size=128, n_epochs=1, seed=0, learning_rate=0.0, store_edge_noise=store_noise
+    )
+    warm_start(model, MACDPPO.load("models/navigation_n6_macd.zip", env=env))  # a trained policy, a fresh f
+    logs = []
+    model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
+    model.learn(4 * 32 * 3)
+    return logs
+
+
+def test_the_update_sees_the_edges_the_rollout_sampled():
+    # With learning rate 0 the policy does not change, so PPO's ratio must stay 1: only if the update reuses
+    # the rollout's edge noise. Resampled edges make the ratio noise (approx_kl of several nats at N=15).
+    stored, resampled = _approx_kls(True), _approx_kls(False)
+    assert max(stored) < 0.1, stored
+    assert min(resampled) > 1.0, resampled

@@ -44,7 +44,13 @@ def pairwise_gaussian_kl(mu: th.Tensor, logvar: th.Tensor) -> th.Tensor:
     return kl.clamp_min(0.0)  # rounding can dip a hair below zero on the diagonal
 
 
-def gumbel_keep(margin: th.Tensor, tau: float, hard: bool = True) -> th.Tensor:
+def logistic_noise(like: th.Tensor) -> th.Tensor:
+    """``g_keep - g_drop`` for two independent standard Gumbels: a standard logistic sample ``log u - log(1 - u)``."""
+    u = th.rand_like(like).clamp_(1e-6, 1.0 - 1e-6)
+    return th.log(u) - th.log1p(-u)
+
+
+def gumbel_keep(margin: th.Tensor, tau: float, hard: bool = True, noise: th.Tensor | None = None) -> th.Tensor:
     """Straight-through Gumbel-Softmax over (keep, drop), returning the "keep" component (eq. 11).
 
     With two classes, ``softmax((l + g) / tau)[keep] = sigmoid((l_keep - l_drop + g_keep - g_drop) / tau)``
@@ -55,9 +61,11 @@ def gumbel_keep(margin: th.Tensor, tau: float, hard: bool = True) -> th.Tensor:
     :param margin: keep-minus-drop logits ``l_keep - l_drop``, any shape
     :param tau: temperature
     :param hard: 0/1 forward pass with the soft sample's gradient (straight-through)
+    :param noise: the logistic noise to use (:func:`logistic_noise`); drawn afresh when None
     """
-    u = th.rand_like(margin).clamp_(1e-6, 1.0 - 1e-6)
-    soft = th.sigmoid((margin + th.log(u) - th.log1p(-u)) / tau)
+    if noise is None:
+        noise = logistic_noise(margin)
+    soft = th.sigmoid((margin + noise) / tau)
     if not hard:
         return soft
     return (soft > 0.5).to(soft.dtype) - soft.detach() + soft
@@ -155,6 +163,8 @@ class CognitionDifferenceNetwork(nn.Module):
         if not 0.0 < kl_norm_momentum <= 1.0:
             raise ValueError(f"kl_norm_momentum must be in (0, 1], got {kl_norm_momentum}")
         self.tau = float(tau)
+        #: the logistic noise of the last sampled edges (read by MACDPPO's rollout buffer)
+        self.last_edge_noise: th.Tensor | None = None
         self.kl_norm = bool(kl_norm)
         self.kl_norm_momentum = float(kl_norm_momentum)
         if self.kl_norm:
@@ -180,11 +190,16 @@ class CognitionDifferenceNetwork(nn.Module):
                     self.kl_scale.lerp_(batch_mean.clamp_min(1e-6), self.kl_norm_momentum)
         return x / self.kl_scale
 
-    def forward(self, obs: th.Tensor, comm: th.Tensor, deterministic: bool = False) -> CDNOutput:
+    def forward(
+        self, obs: th.Tensor, comm: th.Tensor, deterministic: bool = False, edge_noise: th.Tensor | None = None
+    ) -> CDNOutput:
         """
         :param obs: per-agent observations, shape ``(B, N, D)``
         :param comm: communication adjacency (1 = in range, diagonal ignored), shape ``(B, N, N)``
         :param deterministic: use the posterior mean and the argmax edges instead of samples
+        :param edge_noise: the logistic noise of the edge samples, ``(B, N, N)``: MACDPPO passes the noise of
+            the rollout, so that the update evaluates the rollout's actions under the edges they were taken with.
+            Drawn afresh (and kept in ``last_edge_noise``) when None.
         """
         hidden = self.encoder(obs)
         mu, logvar = self.posterior(hidden).chunk(2, dim=-1)
@@ -206,7 +221,10 @@ class CognitionDifferenceNetwork(nn.Module):
         if deterministic:
             keep = (margin > 0).to(obs.dtype)
         else:
-            keep = gumbel_keep(margin, self.tau)
+            if edge_noise is None:
+                edge_noise = logistic_noise(margin)
+                self.last_edge_noise = edge_noise.detach()
+            keep = gumbel_keep(margin, self.tau, noise=edge_noise)
         n = obs.shape[1]
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         edges = keep * comm * (1.0 - eye) + eye
