@@ -38,41 +38,30 @@ from sb3_macd.training import load_config, train  # noqa: E402
 OUT = ROOT / "runs" / "filter_tradeoff"
 STORE = ROOT / "benchmarks" / "filter"
 
-#: name -> (method, policy_kwargs, algo_kwargs) on top of the scenario's config
+#: name -> (method, policy_kwargs, algo_kwargs) on top of the scenario's config and of NO_FILTER_COST
+MONO = {"edge_fn": "monotone", "kl_norm": True}
+LEGACY = {"edge_fn": "mlp", "kl_norm": False}
+#: every MACD-RL cell starts from these (the shipped configs hold the chosen default, target 0.4)
+NO_FILTER_COST = {"target_kept_fraction": None, "comm_coef": 0.0, "lagrange_lr": 0.5, "cost_through_kl": False}
+#: the first cells ran before the update reused the rollout's edge noise (store_edge_noise=False)
+RESAMPLED = {"store_edge_noise": False}
 SETTINGS: dict[str, tuple[str, dict, dict]] = {
     "transfer": ("transfer", {}, {}),
     "none": ("none", {}, {}),
-    "legacy": ("macd", {"edge_fn": "mlp", "kl_norm": False}, {}),
-    "mono": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {}),
-    "mono_cost": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"comm_coef": 0.1}),
-    "mono_target50": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.5}),
-    "mono_target25": ("macd", {"edge_fn": "monotone", "kl_norm": True}, {"target_kept_fraction": 0.25}),
-    "mono_target40_fast_enc": (
-        "macd",
-        {"edge_fn": "monotone", "kl_norm": True},
-        {"target_kept_fraction": 0.4, "lagrange_lr": 0.5, "cost_through_kl": True},
-    ),
+    "legacy": ("macd", LEGACY, {}),
+    "mono": ("macd", MONO, {}),
+    "mono_cost": ("macd", MONO, {"comm_coef": 0.1}),
+    "mono_target50_fast": ("macd", MONO, {"target_kept_fraction": 0.5}),
+    "mono_target40_fast": ("macd", MONO, {"target_kept_fraction": 0.4}),
+    # ablations: edges resampled in the update, and the cost's gradient through the KL into the cognitions
+    "mono_target40_fast_resample": ("macd", MONO, {"target_kept_fraction": 0.4, **RESAMPLED}),
+    "mono_target40_fast_enc": ("macd", MONO, {"target_kept_fraction": 0.4, "cost_through_kl": True, **RESAMPLED}),
     "mono_target50_enc": (
         "macd",
-        {"edge_fn": "monotone", "kl_norm": True},
-        {"target_kept_fraction": 0.5, "cost_through_kl": True},
+        MONO,
+        {"target_kept_fraction": 0.5, "lagrange_lr": 0.05, "cost_through_kl": True, **RESAMPLED},
     ),
-    "mono_target50_fast": (
-        "macd",
-        {"edge_fn": "monotone", "kl_norm": True},
-        {"target_kept_fraction": 0.5, "lagrange_lr": 0.5},
-    ),
-    "mono_target40_fast": (
-        "macd",
-        {"edge_fn": "monotone", "kl_norm": True},
-        {"target_kept_fraction": 0.4, "lagrange_lr": 0.5},
-    ),
-    "mono_target50_tau": (
-        "macd",
-        {"edge_fn": "monotone", "kl_norm": True},
-        {"target_kept_fraction": 0.5, "tau_final": 0.3},
-    ),
-    "legacy_cost": ("macd", {"edge_fn": "mlp", "kl_norm": False}, {"comm_coef": 0.1}),
+    "mono_target50_tau": ("macd", MONO, {"target_kept_fraction": 0.5, "tau_final": 0.3}),
 }
 
 #: name -> (env, env_kwargs, config name pattern, warm-start pattern or None, timesteps)
@@ -114,6 +103,8 @@ def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int
     if init_name is not None:
         config["curriculum"] = None
     config["policy_kwargs"].update(policy_kwargs)
+    if method == "macd":
+        config["algo_kwargs"].update(NO_FILTER_COST)
     config["algo_kwargs"].update(algo_kwargs)
     config["total_timesteps"] = int(timesteps or default_steps)
     config["eval_freq"] = config["total_timesteps"] // 4
@@ -218,11 +209,12 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "100 evaluation episodes of `evaluate.py` (seeds 1,000,000 + k, deterministic). Messages and candidates are",
         "per agent per step (self excluded); kept = messages / candidates. t-test: Welch, 5%, against `transfer`",
         "of the same scenario, in the order success/steps/reward. Settings: `legacy` = the unconstrained f of the",
-        "first shipped models; `mono` = non-increasing f with a learned threshold and slope on the normalised KL;",
-        "`_cost` adds `comm_coef` 0.1; `_target50`/`_target25` hold the expected kept fraction at 0.5/0.25 with a",
-        "Lagrange multiplier (`lagrange_lr` 0.05); `_target50_fast`/`_target40_fast` hold 0.5/0.4 with `lagrange_lr`",
-        "0.5; `_tau` anneals the Gumbel temperature 1 -> 0.3. The cost's gradient reaches only f, except in `_enc`",
-        "cells (`cost_through_kl=True`), where it also reaches the cognitions through the KL.",
+        "first shipped models; `mono` = f non-increasing in the KL, learned threshold and slope, on the normalised",
+        "KL; `_cost` adds `comm_coef` 0.1; `_target50_fast`/`_target40_fast` hold the expected kept fraction at",
+        "0.5/0.4 with a Lagrange multiplier (`lagrange_lr` 0.5). Ablations: `_resample` draws new edges in the",
+        "update instead of reusing the rollout's (`store_edge_noise=False`); `_enc` also lets the cost's gradient",
+        "reach the cognitions through the KL (`cost_through_kl=True`); `mono_target50_enc` is that with",
+        "`lagrange_lr` 0.05. Default chosen: `mono_target40_fast` (the shipped configs).",
         "",
     ]
     for scenario in ("nav6", "nav15", "pp5v2"):

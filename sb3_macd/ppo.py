@@ -40,9 +40,10 @@ class MACDPPO(PPO):
     :param comm_coef: communication cost: this times the expected fraction of in-range candidate edges that
         the CDN keeps (the mean of the soft keep probabilities ``sigmoid(f)``), added to the loss, as IC3Net,
         ATOC and I2C price their gates. 0 disables it.
-    :param target_kept_fraction: if set, a Lagrange multiplier ``lambda >= 0`` on the same expected kept
-        fraction holds it near this target: after each update ``lambda += lagrange_lr * (kept - target)``,
-        clipped at 0, and the loss gains ``lambda * kept``. None disables it.
+    :param target_kept_fraction: a Lagrange multiplier ``lambda >= 0`` on the same expected kept fraction holds
+        it near this target (default 0.4, chosen in benchmarks/RESULTS.md): after each update
+        ``lambda += lagrange_lr * (kept - target)``, clipped at 0, and the loss gains ``lambda * kept``. None
+        disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
     :param lagrange_lr: step size of that multiplier per update
     :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
         the map f. Off by default: on navigation N=15 it pushed the posteriors apart (in-range KL 2.5 -> 70) and
@@ -65,8 +66,8 @@ class MACDPPO(PPO):
         cd_coef: float = 0.05,
         ratio_mode: str = "joint",
         comm_coef: float = 0.0,
-        target_kept_fraction: float | None = None,
-        lagrange_lr: float = 0.05,
+        target_kept_fraction: float | None = 0.4,
+        lagrange_lr: float = 0.5,
         tau_final: float | None = None,
         cost_through_kl: bool = False,
         store_edge_noise: bool = True,

@@ -15,6 +15,11 @@ policy_kwargs:
   n_heads: 4
   n_hops: 2
   tau: 1.0
+  # The cognition-difference filter (benchmarks/RESULTS.md, "The filter's trade-off"): f non-increasing in the
+  # KL, with a learned threshold and slope, on log(1 + KL) normalised by its running in-range mean.
+  edge_fn: monotone
+  edge_threshold: 1.0
+  kl_norm: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -28,6 +33,10 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   ratio_mode: joint
+  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
+  target_kept_fraction: 0.4
+  lagrange_lr: 0.5
+  comm_coef: 0.0
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
