@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import pathlib
+import shlex
 from typing import Any
 
 from sb3_macd.evaluation import EVAL_SEED, results_table, run_episodes
@@ -55,18 +56,21 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--method", choices=["macd", "transfer", "full", "none"], help="macd = MACD-RL, transfer = TRANSFER baseline"
     )
-    p.add_argument("--timesteps", type=float, help="total environment steps (team steps)")
+    p.add_argument("--timesteps", type=_positive_count, help="total environment steps (team steps)")
     p.add_argument("--seed", type=int)
-    p.add_argument("--n-envs", type=int, help="teams stepped together")
+    p.add_argument("--n-envs", type=_positive_int, help="teams stepped together")
     p.add_argument("--config", help="YAML config (default: sb3_macd/configs/<env>_<method>.yaml)")
     p.add_argument("--out", help="run folder (default: runs/<env>_<team>_<method>_s<seed>)")
     p.add_argument("--resume", help="checkpoint to continue (timesteps, optimizer, schedules, curriculum stage)")
     p.add_argument("--init-from", help="model to warm-start from (any team size)")
     p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
-    p.add_argument("--threads", type=int, help="torch threads (default: min(2, cores))")
-    p.add_argument("--eval-freq", type=int, help="evaluate every this many steps (default: the config's)")
-    p.add_argument("--eval-episodes", type=int, help="episodes per evaluation during training")
-    p.add_argument("--save-freq", type=int, help="write a checkpoint every this many steps (config: checkpoint_freq)")
+    p.add_argument("--threads", type=_positive_int, help="torch threads (default: min(2, cores))")
+    p.add_argument("--overwrite", action="store_true", help="replace a run already in the --out folder")
+    p.add_argument("--eval-freq", type=_positive_int, help="evaluate every this many steps (default: the config's)")
+    p.add_argument("--eval-episodes", type=_positive_int, help="episodes per evaluation during training")
+    p.add_argument(
+        "--save-freq", type=_positive_int, help="write a checkpoint every this many steps (config: checkpoint_freq)"
+    )
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
     p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
     p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
@@ -76,6 +80,27 @@ def train_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _positive_count(text: str) -> int:
+    """A step count such as 100000 or 1e6 (finite, >= 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a step count such as 1000000 or 1e6, got {text!r}") from None
+    if not (value >= 1 and value < 1e15):
+        raise argparse.ArgumentTypeError(f"expected a finite step count >= 1, got {text!r}")
+    return int(value)
 
 
 def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
@@ -97,11 +122,15 @@ def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
 def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
     from sb3_macd.training import load_config
 
+    if args.resume and not pathlib.Path(args.resume).is_file():
+        raise FileNotFoundError(f"no such model file: {args.resume}")
     if args.resume and not args.config:
-        run_config = pathlib.Path(args.resume).resolve().parent
-        candidates = [run_config / "config.yaml", run_config.parent / "config.yaml"]
-        found = next((c for c in candidates if c.is_file()), None)
-        args.config = str(found) if found else None
+        from sb3_macd.runs import checkpoint_run_dir
+
+        found = checkpoint_run_dir(args.resume) / "config.yaml"
+        if not found.is_file():
+            raise ValueError(f"no config.yaml in {found.parent} for --resume {args.resume}: pass --config with its config")
+        args.config = str(found)
     config = load_config(args.config, env=args.env or "navigation", method=args.method or "macd")
     if args.config and args.env and args.env != config["env"]:
         raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
@@ -150,6 +179,8 @@ def train_main(argv: list[str] | None = None) -> int:
         for path in (args.resume, args.init_from):
             if path and not pathlib.Path(path).is_file():
                 raise FileNotFoundError(f"no such model file: {path}")
+        if args.resume and args.init_from:
+            raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
         if args.seeds and args.resume:
             raise ValueError("--seeds starts new runs; resume one run at a time with --resume")
         seeds = args.seeds or [config["seed"]]
@@ -158,6 +189,10 @@ def train_main(argv: list[str] | None = None) -> int:
             run_config = {**config, "seed": int(seed)}
             if args.out:
                 out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
+            elif args.resume:
+                from sb3_macd.runs import checkpoint_run_dir
+
+                out = checkpoint_run_dir(args.resume)  # a resume continues in the checkpoint's own run folder
             else:
                 out = pathlib.Path("runs") / run_name(run_config)
             runs.append((run_config, out))
@@ -175,10 +210,11 @@ def train_main(argv: list[str] | None = None) -> int:
                 device=args.device,
                 verbose=args.verbose,
                 trusted=args.trust_model,
+                overwrite=args.overwrite,
             )
             print_training_summary(final)
     except TrainingInterrupted as stop:
-        print(f"resume with: python train.py --resume {stop.checkpoint}")
+        print(f"resume with: python train.py --resume {shlex.quote(str(stop.checkpoint))}")
         return 130
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
@@ -252,7 +288,7 @@ def evaluate_parser() -> argparse.ArgumentParser:
     p.add_argument("--attention", metavar="FILE.png", help="plot one agent's attention over its neighbours (paper Fig. 5)")
     p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
     p.add_argument("--plot", metavar="FILE.png", help="learning curves of the models' runs (their evaluations.jsonl)")
-    p.add_argument("--threads", type=int)
+    p.add_argument("--threads", type=_positive_int)
     p.add_argument("--trust-model", action="store_true", help="load with SB3's unpickling (see README, Security)")
     return p
 

@@ -342,6 +342,12 @@ class MACDPPO(PPO):
             # Saved before the monotone filter existed: the unconstrained f, no KL normalisation.
             objects["policy_kwargs"] = {**policy_kwargs, "edge_fn": "mlp", "kl_norm": False}
         if env is not None:
+            trained_on = (
+                (data.get("scenario_config") or {}).get("env") if isinstance(data.get("scenario_config"), dict) else None
+            )
+            given = getattr(getattr(env, "unwrapped", env), "scenario", None)
+            if trained_on is not None and given is not None and getattr(given, "name", trained_on) != trained_on:
+                raise ValueError(f"{path} was trained on {trained_on}, but the env is {given.name}")
             saved = objects.get("observation_space")
             if saved is None:
                 saved_data, _, _ = load_from_zip_file(path, device="cpu", load_data=True, custom_objects=objects)

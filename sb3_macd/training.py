@@ -14,11 +14,9 @@ from __future__ import annotations
 
 import copy
 import inspect
-import io
 import json
 import os
 import pathlib
-import platform
 import time
 from collections import deque
 from typing import Any
@@ -76,8 +74,12 @@ def load_config(path: str | os.PathLike | None = None, env: str = "navigation", 
     path = pathlib.Path(path) if path is not None else default_config_path(env, method)
     if not path.is_file():
         raise FileNotFoundError(f"config file {path} not found")
-    with open(path) as f:
-        loaded = yaml.safe_load(f) or {}
+    try:
+        loaded = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as error:
+        where = getattr(error, "problem_mark", None)
+        at = f" (line {where.line + 1})" if where is not None else ""
+        raise ValueError(f"{path}: not valid YAML{at}: {getattr(error, 'problem', error)}") from None
     if not isinstance(loaded, dict):
         raise ValueError(f"{path}: expected a mapping of settings, got {type(loaded).__name__}")
     unknown = sorted(set(loaded) - set(DEFAULTS))
@@ -91,6 +93,9 @@ def load_config(path: str | os.PathLike | None = None, env: str = "navigation", 
 def validate_config(config: dict[str, Any]) -> dict[str, Any]:
     """Check names early, with errors that say what is expected."""
     scenario_class(config["env"])  # raises for an unknown scenario
+    for key in ("env_kwargs", "policy_kwargs", "algo_kwargs"):
+        if not isinstance(config[key], dict):
+            raise ValueError(f"{key} must be a mapping of names to values, got {config[key]!r}")
     if config["method"] not in METHODS:
         raise ValueError(f"unknown method {config['method']!r}; expected one of {sorted(METHODS)}")
     for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
@@ -133,15 +138,6 @@ def run_name(config: dict[str, Any]) -> str:
     return f"{config['env']}_{team}_{config['method']}_s{config['seed']}"
 
 
-def _atomic_write(path: pathlib.Path, payload: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(payload)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def normalizer_path(model_path: str | os.PathLike) -> pathlib.Path:
     """Where the reward normaliser's statistics of a saved model live: ``<model>.normalizer.json``."""
     path = pathlib.Path(model_path)
@@ -160,25 +156,41 @@ def normalizer_state(normalizer: VecNormalize) -> dict[str, Any]:
     }
 
 
-def read_normalizer(path: str | os.PathLike) -> Any:
-    """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s JSON; ``ValueError`` if malformed."""
+def normalizer_from_state(state: dict[str, Any], source: str = "normaliser") -> Any:
+    """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s dict; ``ValueError`` if malformed."""
     from stable_baselines3.common.running_mean_std import RunningMeanStd
 
     try:
-        state = json.loads(pathlib.Path(path).read_text())
         stats = state["ret_rms"]
         rms = RunningMeanStd(shape=())
         rms.mean, rms.var, rms.count = np.float64(stats["mean"]), np.float64(stats["var"]), float(stats["count"])
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise ValueError(f"{path} is not a normaliser file written by train.py ({error})") from None
-    if not (np.isfinite(rms.var) and rms.var >= 0 and rms.count > 0):
-        raise ValueError(f"{path}: normaliser statistics out of range ({stats})")
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{source} is not a normaliser written by train.py ({error})") from None
+    if not (np.isfinite(rms.mean) and np.isfinite(rms.var) and rms.var >= 0 and rms.count > 0):
+        raise ValueError(f"{source}: normaliser statistics out of range ({stats})")
     return rms
 
 
+def read_normalizer(path: str | os.PathLike) -> Any:
+    """A ``RunningMeanStd`` of the return from a normaliser JSON file; ``ValueError`` if malformed."""
+    try:
+        state = json.loads(pathlib.Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a normaliser file written by train.py ({error})") from None
+    return normalizer_from_state(state, str(path))
+
+
 def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
-    """An SB3 ``VecNormalize`` (reward normalisation only, as in training) over ``venv`` from a normaliser JSON."""
-    state = json.loads(pathlib.Path(path).read_text())
+    """An SB3 ``VecNormalize`` (reward normalisation only, as in training) over ``venv``, from a model zip saved
+    by train.py (the normaliser travels inside it) or a ``.normalizer.json`` file."""
+    import zipfile
+
+    from sb3_macd.runs import NORMALIZER
+    from sb3_macd.serialization import read_extra
+
+    state = read_extra(path, NORMALIZER) if zipfile.is_zipfile(path) else json.loads(pathlib.Path(path).read_text())
+    if state is None:
+        raise ValueError(f"{path} carries no reward normaliser")
     env = VecNormalize(
         venv,
         norm_obs=False,
@@ -187,21 +199,15 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
         epsilon=state["epsilon"],
         clip_reward=state["clip_reward"],
     )
-    env.ret_rms = read_normalizer(path)
+    env.ret_rms = normalizer_from_state(state, str(path))
     return env
 
 
-def atomic_save(model: MACDPPO, path: pathlib.Path) -> pathlib.Path:
-    """Save ``model`` (and its VecNormalize statistics, if any) so that ``path`` is either the old file or the
-    complete new one, never half written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    model.save(buffer)
-    normalizer = model.get_vec_normalize_env()
-    if normalizer is not None:
-        _atomic_write(normalizer_path(path), json.dumps(normalizer_state(normalizer)).encode())
-    _atomic_write(path, buffer.getvalue())
-    return path
+def atomic_save(model: MACDPPO, path: pathlib.Path, run_state: dict[str, Any] | None = None) -> pathlib.Path:
+    """Save ``model`` with its reward normaliser and run state as one zip, renamed into place (see runs.py)."""
+    from sb3_macd.runs import save_checkpoint
+
+    return save_checkpoint(model, pathlib.Path(path), run_state or {})
 
 
 class SuccessBonus(VecEnvWrapper):
@@ -247,8 +253,14 @@ class TrainingMonitor(BaseCallback):
         env_kwargs: dict[str, Any],
         stop_at_success: float | None = None,
         progress: bool = True,
+        stop: Any = None,
+        segments: Any = None,
+        stage: int = 0,
     ) -> None:
         super().__init__()
+        self.stop = stop
+        self.segments = segments
+        self.stage = stage
         self.run_dir = run_dir
         self.config = config
         self.env_kwargs = env_kwargs
@@ -273,7 +285,19 @@ class TrainingMonitor(BaseCallback):
             total = self.locals.get("total_timesteps", self.config["total_timesteps"])
             self._bar = tqdm(total=total, initial=n, unit="step", dynamic_ncols=True, mininterval=1.0)
 
+    def run_state(self) -> dict[str, Any]:
+        """What a checkpoint records beside the model: the curriculum stage and the wall-clock that produced it."""
+        minutes = self.segments.productive_minutes() if self.segments is not None else 0.0
+        return {"stage": self.stage, "wall_time_min": round(minutes, 2)}
+
+    def _checkpoint(self, path: pathlib.Path) -> None:
+        atomic_save(self.model, path, self.run_state())
+        if self.segments is not None:
+            self.segments.update(self.model.num_timesteps)
+
     def _on_step(self) -> bool:
+        if self.stop:  # SIGINT / SIGTERM: train() saves a checkpoint once learn() has returned
+            return False
         for info in self.locals["infos"]:
             if "success" in info:
                 self.recent_success.append(float(info["success"]))
@@ -289,7 +313,7 @@ class TrainingMonitor(BaseCallback):
             self._bar.set_postfix(postfix, refresh=False)
         if n >= self._next_ckpt:
             self._next_ckpt += self.config["checkpoint_freq"]
-            atomic_save(self.model, self.run_dir / "checkpoints" / f"ckpt_{n}.zip")
+            self._checkpoint(self.run_dir / "checkpoints" / f"ckpt_{n}.zip")
         if n >= self._next_eval:
             self._next_eval += self.config["eval_freq"]
             return self.evaluate()
@@ -316,7 +340,7 @@ class TrainingMonitor(BaseCallback):
         key = (summary["team_size"], summary["success"], -summary["steps"])
         if self.best is None or key >= tuple(self.best["key"]):
             self.best = {"key": list(key), **summary}
-            atomic_save(self.model, self.run_dir / "best_model.zip")
+            atomic_save(self.model, self.run_dir / "best_model.zip", self.run_state())
             (self.run_dir / "best_model.json").write_text(json.dumps(self.best, indent=1))
         if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
             self.reached_threshold = True
@@ -336,6 +360,35 @@ def _read_best(run_dir: pathlib.Path) -> dict[str, Any] | None:
 def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
     algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
     policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
+    _check_kwargs(algo_kwargs, policy_kwargs)
+    try:
+        return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
+    except (TypeError, AssertionError, ValueError) as error:
+        raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
+
+
+def _check_kwargs(algo_kwargs: dict[str, Any], policy_kwargs: dict[str, Any]) -> None:
+    """Unknown algo_kwargs / policy_kwargs names, with the accepted ones."""
+    from stable_baselines3 import PPO
+
+    from sb3_macd.policies import MACDFeaturesExtractor, MACDPolicy
+
+    algo_names = set(inspect.signature(MACDPPO.__init__).parameters) | set(inspect.signature(PPO.__init__).parameters)
+    algo_names -= {"self", "policy", "env", "kwargs", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device"}
+    unknown = sorted(set(algo_kwargs) - algo_names)
+    if unknown:
+        raise ValueError(f"unknown algo_kwargs {unknown}; accepted: {sorted(algo_names)}")
+    policy_names = set(inspect.signature(MACDPolicy.__init__).parameters) | set(
+        inspect.signature(MACDFeaturesExtractor.__init__).parameters
+    )
+    policy_names |= {"ortho_init", "optimizer_class", "optimizer_kwargs", "normalize_images", "log_std_init"}
+    policy_names -= {"self", "observation_space", "action_space", "lr_schedule", "kwargs"}
+    unknown = sorted(set(policy_kwargs) - policy_names)
+    if unknown:
+        raise ValueError(f"unknown policy_kwargs {unknown}; accepted: {sorted(policy_names)}")
+
+
+def _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs) -> MACDPPO:
     return MACDPPO(
         "MACDPolicy",
         env,
@@ -376,37 +429,48 @@ def train(
     device: str = "cpu",
     verbose: int = 0,
     trusted: bool = False,
+    overwrite: bool = False,
 ) -> pathlib.Path:
     """Train as ``config`` says into ``run_dir``; return the path of the final model.
 
     With a curriculum, each stage trains at its team size until evaluation success reaches
     ``curriculum_threshold``, then the next stage starts from the same weights; the last stage runs to
-    ``total_timesteps``. Ctrl-C saves ``checkpoints/interrupted_<timesteps>.zip`` and raises
-    :class:`TrainingInterrupted`.
+    ``total_timesteps``. SIGINT or SIGTERM saves ``checkpoints/interrupted_<timesteps>.zip`` and raises
+    :class:`TrainingInterrupted`. Every input is checked, and the first model built, before anything is
+    written; see :mod:`sb3_macd.runs` for what the run folder guarantees.
 
-    :param resume: a checkpoint to continue: timestep count, optimizer state, schedules and curriculum stage
+    :param resume: a checkpoint to continue: timestep count, optimizer state, normaliser, curriculum stage
     :param init_from: a model (any team size, same observation width) whose weights start this run
     :param device: torch device
     :param verbose: SB3 verbosity
     :param trusted: load ``resume`` / ``init_from`` with SB3's unpickling (files you trust only)
+    :param overwrite: replace a run already in ``run_dir`` (otherwise that is a ``ValueError``)
     """
     import torch as th
 
+    from sb3_macd import runs
+
     config = validate_config(copy.deepcopy(config))
+    if resume is not None and init_from is not None:
+        raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
     th.set_num_threads(int(config["torch_threads"]))
     run_dir = pathlib.Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    with open(run_dir / "config.yaml", "w") as f:
-        yaml.safe_dump(config, f, sort_keys=False)
+    runs.check_run_dir(run_dir, resume, overwrite)
 
     sizes: list[int | None] = list(config["curriculum"]) if config["curriculum"] else [None]
-    model: MACDPPO | None = None
-    stage = 0
+    stage, run_state, reward_stats = 0, {}, None
     if resume is not None:
-        stage = int((load_scenario_config(resume) or {}).get("stage", 0))
+        run_state = runs.read_run_state(resume) or {}
+        stage = int((load_scenario_config(resume) or {}).get("stage", run_state.get("stage", 0)))
         stage = min(stage, len(sizes) - 1)
+        if config["normalize_reward"]:
+            reward_stats = runs.read_checkpoint_normalizer(resume)
+            if reward_stats is None:
+                legacy = pathlib.Path(resume).with_name(pathlib.Path(resume).stem + ".vecnormalize.pkl")
+                hint = f" ({legacy.name} is an old pickle, not read: pickles can run code)" if legacy.is_file() else ""
+                raise ValueError(f"{resume} carries no reward normaliser{hint}: resuming would restart it")
 
-    def stage_env(index: int, reward_stats: Any = None):
+    def stage_env(index: int, stats: Any = None):
         env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **stage_kwargs(config, sizes[index]))
         # The scenario's own episode returns and lengths (before shaping) in rollout/ep_rew_mean and ep_len_mean,
         # and the success rate from info["is_success"] in rollout/success_rate.
@@ -417,56 +481,73 @@ def train(
             return env
         gamma = float(config["algo_kwargs"].get("gamma", 0.99))
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=gamma)
-        if reward_stats is not None:
-            env.ret_rms = reward_stats
+        if stats is not None:
+            env.ret_rms = stats
         return env
 
-    reward_stats = None
-    if resume is not None and config["normalize_reward"]:
-        stats = normalizer_path(resume)
-        if not stats.is_file():
-            legacy = pathlib.Path(resume).with_name(pathlib.Path(resume).stem + ".vecnormalize.pkl")
-            hint = f" ({legacy.name} is an old pickle, not read: pickles can run code)" if legacy.is_file() else ""
-            raise ValueError(f"{resume} has no {stats.name} beside it{hint}: its reward normaliser would restart")
-        reward_stats = read_normalizer(stats)
-    for index in range(stage, len(sizes)):
-        previous = model.get_vec_normalize_env() if model is not None else None
-        env = stage_env(index, previous.ret_rms if previous is not None else reward_stats)
-        if model is None and resume is not None:
-            model = MACDPPO.load(
-                resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose, trusted=trusted
-            )
-            apply_schedules(model, config)
-        elif model is None:
-            model = build_model(config, env, run_dir, device=device, verbose=verbose)
-            if init_from is not None:
-                warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
-        else:
-            model.set_env(env)
-        kwargs = stage_kwargs(config, sizes[index])
-        model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
-        remaining = int(config["total_timesteps"]) - model.num_timesteps
-        if remaining <= 0:
-            break
-        last_stage = index == len(sizes) - 1
-        monitor = TrainingMonitor(
-            run_dir, config, kwargs, stop_at_success=None if last_stage else config["curriculum_threshold"], progress=progress
+    # Everything that can fail on bad input happens here, in memory, before the folder is touched.
+    largest = max((n for n in sizes if n is not None), default=team_size(config))
+    env = stage_env(stage, reward_stats)
+    runs.check_memory({**config, "env_kwargs": stage_kwargs(config, largest)}, env.observation_space["obs"].shape[-1])
+    if resume is not None:
+        model = MACDPPO.load(
+            resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose, trusted=trusted
         )
-        started = time.time()
-        try:
+        apply_schedules(model, config)
+        if run_state.get("timesteps", model.num_timesteps) != model.num_timesteps:
+            raise ValueError(f"{resume}: its run state ({run_state['timesteps']} steps) does not match its model")
+    else:
+        model = build_model(config, env, run_dir, device=device, verbose=verbose)
+        if init_from is not None:
+            warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
+
+    runs.claim_run_dir(run_dir, resume, overwrite)
+    runs.atomic_write(run_dir / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+    if resume is not None:
+        runs.truncate_evaluations(run_dir, model.num_timesteps)
+    segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run_state.get("wall_time_min", 0.0)))
+    stop = runs.StopRequest()
+    with stop.installed():
+        for index in range(stage, len(sizes)):
+            if index > stage:
+                previous = model.get_vec_normalize_env()
+                model.set_env(stage_env(index, previous.ret_rms if previous is not None else None))
+            kwargs = stage_kwargs(config, sizes[index])
+            model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
+            remaining = int(config["total_timesteps"]) - model.num_timesteps
+            if remaining <= 0:
+                break
+            last_stage = index == len(sizes) - 1
+            monitor = TrainingMonitor(
+                run_dir,
+                config,
+                kwargs,
+                stop_at_success=None if last_stage else config["curriculum_threshold"],
+                progress=progress,
+                stop=stop,
+                segments=segments,
+                stage=index,
+            )
             model.learn(remaining, callback=monitor, reset_num_timesteps=False, tb_log_name="run")
-        except KeyboardInterrupt:
-            path = atomic_save(model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip")
-            _record_training(run_dir, model, time.time() - started)
-            print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
-            raise TrainingInterrupted(path) from None
-        _record_training(run_dir, model, time.time() - started)
-        if not last_stage and not monitor.reached_threshold:
-            print(f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
-            break
-    assert model is not None and model.scenario_config is not None
-    final = atomic_save(model, run_dir / "model.zip")
-    finish_run(run_dir, config, model, incomplete=sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1)
+            segments.update(model.num_timesteps)
+            if stop:
+                path = atomic_save(
+                    model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip", monitor.run_state()
+                )
+                segments.update(model.num_timesteps)
+                print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
+                raise TrainingInterrupted(path)
+            if not last_stage and not monitor.reached_threshold:
+                print(
+                    f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here"
+                )
+                break
+        assert model.scenario_config is not None
+        state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
+        final = atomic_save(model, run_dir / "model.zip", state)
+        segments.update(model.num_timesteps)
+        incomplete = sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1
+        finish_run(run_dir, config, model, incomplete=incomplete)
     return final
 
 
@@ -492,7 +573,9 @@ def finish_run(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, in
             "kept_fraction": summary["kept_fraction"],
         },
     )
-    path.write_text(json.dumps(record, indent=1))
+    from sb3_macd.runs import atomic_write
+
+    atomic_write(path, json.dumps(record, indent=1).encode())
     write_model_card(run_dir, config, model, record, results_table([result]))
 
 
@@ -561,18 +644,6 @@ def warm_start(model: MACDPPO, source: MACDPPO) -> list[str]:
     if fresh:
         print(f"warm start: {', '.join(fresh)} start fresh (edge map f differs from the source model's)")
     return fresh
-
-
-def _record_training(run_dir: pathlib.Path, model: MACDPPO, seconds: float) -> None:
-    """Accumulate timesteps and wall-clock time (over stages and resumes) in ``training.json``."""
-    path = run_dir / "training.json"
-    record = json.loads(path.read_text()) if path.is_file() else {"wall_time_min": 0.0}
-    record["timesteps"] = int(model.num_timesteps)
-    record["wall_time_min"] = round(record["wall_time_min"] + seconds / 60.0, 2)
-    import torch as th
-
-    record["machine"] = f"{platform.machine()}, {os.cpu_count()} cores, {th.get_num_threads()} torch threads"
-    path.write_text(json.dumps(record, indent=1))
 
 
 def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:

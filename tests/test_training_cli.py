@@ -1,6 +1,8 @@
 """train.py and evaluate.py end to end, with tiny budgets."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 
@@ -69,8 +71,9 @@ def test_interrupted_run_leaves_a_loadable_checkpoint(tiny_config, tmp_path, mon
     original = TrainingMonitor._on_step
 
     def interrupt_later(self):
-        if self.model.num_timesteps >= 96:
-            raise KeyboardInterrupt
+        if self.model.num_timesteps >= 96 and not self.stop:
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C, twice in a row: the second must not lose the checkpoint
+            os.kill(os.getpid(), signal.SIGINT)
         return original(self)
 
     monkeypatch.setattr(TrainingMonitor, "_on_step", interrupt_later)

@@ -1,0 +1,242 @@
+"""Run folders: one run per folder, checkpoints written as one archive, resume, logs, signals, a memory guard.
+
+What a run folder guarantees:
+
+- it belongs to one run: ``run.json`` names it; training into a folder that holds another run is refused
+  (``--overwrite`` empties it first), and nothing is written before the inputs are validated;
+- every checkpoint is one zip, renamed into place: the SB3 model plus ``sb3_macd/normalizer.json`` (the reward
+  normaliser) and ``sb3_macd/run_state.json`` (timesteps, curriculum stage, wall-clock so far), so a kill at any
+  moment leaves either the previous checkpoint or the new one, whole;
+- a resume continues in the checkpoint's own folder, truncates ``evaluations.jsonl`` to the checkpoint's
+  timesteps (no line twice), and ``training.json`` lists every segment's time, the killed ones included;
+- SIGINT and SIGTERM stop at the next environment step and save a checkpoint; further signals while saving are
+  ignored.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import pathlib
+import signal
+import time
+import uuid
+from collections.abc import Iterator
+from typing import Any
+
+from sb3_macd.serialization import add_extras, read_extra
+
+RUN_FILE = "run.json"
+NORMALIZER = "sb3_macd/normalizer.json"
+RUN_STATE = "sb3_macd/run_state.json"
+#: what makes a folder a run's (anything else in it is left alone)
+RUN_CONTENT = (RUN_FILE, "config.yaml", "model.zip", "best_model.zip", "best_model.json", "checkpoints",
+               "evaluations.jsonl", "training.json", "tb", "README.md")  # fmt: skip
+
+
+def atomic_write(path: pathlib.Path, payload: bytes) -> None:
+    """``path`` is the old file or the complete new one, never half written (write, fsync, rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(payload)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def save_checkpoint(model: Any, path: pathlib.Path, run_state: dict[str, Any]) -> pathlib.Path:
+    """The model, its reward normaliser and ``run_state`` as one zip, renamed into place."""
+    from sb3_macd.training import normalizer_state
+
+    buffer = io.BytesIO()
+    model.save(buffer)
+    extras = {RUN_STATE: {**run_state, "timesteps": int(model.num_timesteps)}}
+    normalizer = model.get_vec_normalize_env()
+    if normalizer is not None:
+        extras[NORMALIZER] = normalizer_state(normalizer)
+    atomic_write(path, add_extras(buffer.getvalue(), extras))
+    return path
+
+
+def read_run_state(path: str | os.PathLike) -> dict[str, Any] | None:
+    return read_extra(path, RUN_STATE)
+
+
+def read_checkpoint_normalizer(path: str | os.PathLike) -> Any | None:
+    """The reward normaliser saved with a model: inside the zip, else a ``<model>.normalizer.json`` beside it."""
+    from sb3_macd.training import normalizer_from_state, normalizer_path, read_normalizer
+
+    state = read_extra(path, NORMALIZER)
+    if state is not None:
+        return normalizer_from_state(state, f"{path}:{NORMALIZER}")
+    if normalizer_path(path).is_file():
+        return read_normalizer(normalizer_path(path))
+    return None
+
+
+def checkpoint_run_dir(checkpoint: str | os.PathLike) -> pathlib.Path:
+    """The run folder a checkpoint belongs to: ``<run>/checkpoints/x.zip`` -> ``<run>``; ``<run>/model.zip`` -> ``<run>``."""
+    path = pathlib.Path(checkpoint).resolve()
+    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
+
+
+def holds_a_run(run_dir: pathlib.Path) -> bool:
+    return run_dir.is_dir() and any((run_dir / name).exists() for name in RUN_CONTENT)
+
+
+def check_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overwrite: bool) -> None:
+    """Refuse to mix two runs in one folder (before anything is written)."""
+    if resume is not None and checkpoint_run_dir(resume) == run_dir.resolve():
+        return  # continuing this folder's own run
+    if holds_a_run(run_dir) and not overwrite:
+        raise ValueError(
+            f"{run_dir} already holds a run: resume it with --resume {run_dir}/checkpoints/<ckpt>.zip, "
+            "choose another --out, or pass --overwrite to replace it"
+        )
+
+
+def claim_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overwrite: bool) -> dict[str, Any]:
+    """Make ``run_dir`` this run's: empty it when overwriting, clean stale temporary files, write ``run.json``."""
+    import shutil
+
+    continuing = resume is not None and checkpoint_run_dir(resume) == run_dir.resolve()
+    if overwrite and not continuing and run_dir.is_dir():
+        for name in RUN_CONTENT:
+            target = run_dir / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for stale in run_dir.rglob("*.tmp"):  # left by a kill during a write: never a complete file
+        stale.unlink()
+    marker = run_dir / RUN_FILE
+    if marker.is_file():
+        record = json.loads(marker.read_text())
+    else:
+        record = {"run_id": uuid.uuid4().hex, "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
+        if resume is not None:
+            record["resumed_from"] = str(pathlib.Path(resume).resolve())
+        atomic_write(marker, json.dumps(record, indent=1).encode())
+    return record
+
+
+def truncate_evaluations(run_dir: pathlib.Path, timesteps: int) -> None:
+    """Drop the evaluation lines written after the checkpoint a resume starts from (they will be redone)."""
+    path = run_dir / "evaluations.jsonl"
+    if not path.is_file():
+        return
+    kept = [line for line in path.read_text().splitlines() if line.strip() and json.loads(line)["timesteps"] <= timesteps]
+    atomic_write(path, ("\n".join(kept) + "\n" if kept else "").encode())
+
+
+class Segments:
+    """``training.json``'s account of time: one entry per process that trained this run, updated as it goes."""
+
+    def __init__(self, run_dir: pathlib.Path, start_timesteps: int, base_minutes: float) -> None:
+        self.path = run_dir / "training.json"
+        self.record = json.loads(self.path.read_text()) if self.path.is_file() else {}
+        self.record.setdefault("segments", [])
+        self.segment = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "from_timesteps": int(start_timesteps),
+                        "to_timesteps": int(start_timesteps), "minutes": 0.0}  # fmt: skip
+        self.record["segments"].append(self.segment)
+        self.base_minutes = float(base_minutes)  # time that produced the starting checkpoint
+        self.t0 = time.time()
+
+    @property
+    def minutes(self) -> float:
+        return (time.time() - self.t0) / 60.0
+
+    def productive_minutes(self) -> float:
+        """Wall-clock that produced the current model: up to the starting checkpoint, plus this segment."""
+        return self.base_minutes + self.minutes
+
+    def update(self, timesteps: int, **extra: Any) -> None:
+        import platform
+
+        import torch as th
+
+        self.segment["to_timesteps"] = int(timesteps)
+        self.segment["minutes"] = round(self.minutes, 2)
+        self.record.update(
+            timesteps=int(timesteps),
+            wall_time_min=round(self.productive_minutes(), 2),
+            total_wall_time_min=round(sum(s["minutes"] for s in self.record["segments"]), 2),
+            machine=f"{platform.machine()}, {os.cpu_count()} cores, {th.get_num_threads()} torch threads",
+            **extra,
+        )
+        atomic_write(self.path, json.dumps(self.record, indent=1).encode())
+
+
+class StopRequest:
+    """SIGINT and SIGTERM set a flag (the training callback stops at the next step); later signals are ignored."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signal is None:
+            self.signal = signum
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[StopRequest]:
+        previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        for s in previous:
+            signal.signal(s, self._handle)
+        try:
+            yield self
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+
+def memory_estimate(config: dict[str, Any], obs_dim: int) -> dict[str, float]:
+    """Bytes of the rollout buffer and of one update minibatch's activations (forward and backward), roughly.
+
+    The buffer holds ``n_steps x n_envs`` joint observations (``N x D`` features and the ``N x N`` comm matrix,
+    float32) and MACDPPO flattens a copy of it per update. A minibatch keeps, per team, attention tensors of
+    ``N x N x heads`` for every hop and the CDN's ``N x N`` pairwise terms (about 12 such tensors each, with
+    their gradients), and ``N x hidden`` features for about 30 layers.
+    """
+    from sb3_macd.training import team_size
+
+    algo, policy = config["algo_kwargs"], config["policy_kwargs"]
+    try:
+        n = team_size(config)
+        n_steps, batch = int(algo.get("n_steps", 2048)), int(algo.get("batch_size", 64))
+        heads, hops, hidden = int(policy.get("n_heads", 4)), int(policy.get("n_hops", 2)), int(policy.get("hidden_dim", 64))
+    except (TypeError, ValueError):  # malformed values: building the model reports them by name
+        return {"buffer": 0.0, "minibatch": 0.0, "total": 0.0}
+    per_team = n * obs_dim + n * n + 4 * n + 8
+    buffer = 4.0 * n_steps * int(config["n_envs"]) * per_team * 2
+    minibatch = 4.0 * batch * (12 * n * n * (heads * hops + 4) + 30 * n * hidden) * 2
+    return {"buffer": buffer, "minibatch": minibatch, "total": buffer + minibatch}
+
+
+def available_memory() -> float | None:
+    """MemAvailable from /proc/meminfo, in bytes (None where it cannot be read)."""
+    try:
+        for line in pathlib.Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return float(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def check_memory(config: dict[str, Any], obs_dim: int, fraction: float = 0.8) -> None:
+    """Refuse, with the estimate and how to lower it, a run whose buffers would not fit in memory."""
+    estimate = memory_estimate(config, obs_dim)
+    free = available_memory()
+    if free is not None and estimate["total"] > fraction * free:
+        raise ValueError(
+            f"this run needs about {estimate['total'] / 2**30:.1f} GiB (rollout buffer {estimate['buffer'] / 2**30:.1f}, "
+            f"update minibatch {estimate['minibatch'] / 2**30:.1f}) but {free / 2**30:.1f} GiB is available: lower "
+            "the team size, n_envs, algo_kwargs.n_steps or algo_kwargs.batch_size"
+        )
