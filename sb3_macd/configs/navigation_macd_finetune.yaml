@@ -33,8 +33,9 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   ratio_mode: joint
-  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
-  target_kept_fraction: 0.4
+  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.6 at
+  # N=6 (0.4 cost 10 points of success here; benchmarks/RESULTS.md), 0.4 in the other configs.
+  target_kept_fraction: 0.6
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000
