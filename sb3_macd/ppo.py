@@ -108,6 +108,23 @@ class MACDPPO(PPO):
         super()._setup_model()
         self._attach_noise_source()
 
+    #: set by train.py on resume: TensorBoard drops the events a killed segment wrote after this step
+    tensorboard_purge_step: int | None = None
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        result = super()._setup_learn(*args, **kwargs)
+        if self.tensorboard_purge_step is not None:
+            from stable_baselines3.common.logger import TensorBoardOutputFormat
+            from torch.utils.tensorboard import SummaryWriter
+
+            for output in self._logger.output_formats:
+                if isinstance(output, TensorBoardOutputFormat):
+                    folder = output.writer.log_dir
+                    output.writer.close()
+                    output.writer = SummaryWriter(log_dir=folder, purge_step=self.tensorboard_purge_step)
+            self.tensorboard_purge_step = None
+        return result
+
     def _attach_noise_source(self) -> None:
         if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer):
             self.rollout_buffer.noise_source = self._rollout_edge_noise if self.store_edge_noise else None

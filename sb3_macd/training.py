@@ -494,6 +494,7 @@ def train(
             resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose, trusted=trusted
         )
         apply_schedules(model, config)
+        model.tensorboard_purge_step = model.num_timesteps  # the killed segment's later events are dropped
         if run_state.get("timesteps", model.num_timesteps) != model.num_timesteps:
             raise ValueError(f"{resume}: its run state ({run_state['timesteps']} steps) does not match its model")
     else:

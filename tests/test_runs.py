@@ -151,6 +151,13 @@ def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, dela
     assert steps == sorted(set(steps)), steps  # no evaluation twice
     record = json.loads((out / "training.json").read_text())
     assert len(record["segments"]) == len(delays) + 1 and record["timesteps"] == final.num_timesteps
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    (events,) = (out / "tb").glob("run_*")  # one TensorBoard run, continued by every segment
+    accumulator = EventAccumulator(str(events))
+    accumulator.Reload()
+    tb_steps = [e.step for e in accumulator.Scalars("train/value_loss")]
+    assert tb_steps == sorted(set(tb_steps)), tb_steps  # the killed segments' later events are purged
 
 
 def test_a_stale_temporary_file_is_cleaned_and_never_read(tmp_path):
@@ -187,6 +194,12 @@ def test_memory_estimate_grows_with_the_square_of_the_team():
     assert 50 < large / small < 150
 
 
+def _macd_model(tmp_path):
+    model = MACDPPO("MACDPolicy", make_vec_env("navigation", 1, n_agents=3), seed=0, policy_kwargs=TINY["policy_kwargs"])
+    model.save(tmp_path / "macd.zip")
+    return tmp_path / "macd.zip"
+
+
 def _broken(tmp_path, name, text):
     path = tmp_path / name
     path.write_text(text)
@@ -209,6 +222,10 @@ def _broken(tmp_path, name, text):
         (
             lambda t: ["--config", str(write_config(t)), "--init-from", str(ROOT / "models" / "predator_prey_3v1_macd.zip")],
             "trained on predator_prey",
+        ),  # fmt: skip
+        (
+            lambda t: ["--config", str(write_config(t, method="transfer")), "--init-from", str(_macd_model(t))],
+            "does not match",
         ),  # fmt: skip
         (
             lambda t: ["--config", str(write_config(t)), "--init-from", str(_broken(t, "cut.zip", "PK\x03\x04"))],

@@ -1,0 +1,81 @@
+"""Ship a run: pick its model by the checkpoint rule and copy it with its companion files into models/.
+
+    python models/pick.py runs/ship/navigation_n6_macd_stage3_k60 navigation_n6_macd [--episodes 300]
+
+The rule (the same for every method): among the run's ``best_model.zip``, its last four checkpoints and its
+``model.zip``, the one with the highest success on ``--episodes`` validation episodes (seeds 500,000 + k, apart
+from training and from the evaluation seeds of the tables), then the fewest steps. Writes ``<name>.zip``,
+``<name>.yaml`` (the run's config), ``<name>.train.json``, ``<name>.evaluations.jsonl`` and ``<name>.best.json``
+(which candidate, and the others' scores). ``--stage-of`` keeps an earlier stage's record beside it: the
+shipped ``train.json`` then adds up the stages' timesteps and minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import shutil
+
+from sb3_macd import MACDPPO
+from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.evaluation import run_episodes
+from sb3_macd.runs import read_run_state
+from sb3_macd.training import VALIDATION_SEED, load_scenario_config
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def candidates(run: pathlib.Path) -> list[pathlib.Path]:
+    checkpoints = sorted((run / "checkpoints").glob("ckpt_*.zip"), key=lambda p: read_run_state(p)["timesteps"])
+    found = [run / "best_model.zip", *checkpoints[-4:], run / "model.zip"]
+    return [p for p in found if p.is_file()]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", type=pathlib.Path)
+    parser.add_argument("name", help="models/<name>.zip")
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
+    args = parser.parse_args()
+    scores = []
+    for path in candidates(args.run):
+        scenario = load_scenario_config(path)
+        env = make_vec_env(scenario["env"], 1, **scenario["env_kwargs"])
+        model = MACDPPO.load(path, env=env, device="cpu")
+        result = run_episodes(model, scenario["env"], scenario["env_kwargs"], args.episodes, seed=VALIDATION_SEED)
+        s = result.summary()
+        scores.append({"file": path.name, "timesteps": int(model.num_timesteps), "success": s["success_mean"] / 100,
+                       "steps": round(s["steps_mean"], 3), "kept_fraction": round(s["kept_fraction"], 3)})  # fmt: skip
+        print(scores[-1])
+    best = max(scores, key=lambda r: (r["success"], -r["steps"]))
+    shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
+    shutil.copy(args.run / "config.yaml", HERE / f"{args.name}.yaml")
+    shutil.copy(args.run / "evaluations.jsonl", HERE / f"{args.name}.evaluations.jsonl")
+    record = json.loads((args.run / "training.json").read_text())
+    stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages]
+    train = {
+        "timesteps": sum(int(s["timesteps"]) for s in stages) + best["timesteps"] - _start(record),
+        "wall_time_min": round(sum(float(s["wall_time_min"]) for s in stages) + record["wall_time_min"], 2),
+        "machine": record["machine"],
+        "stages": [
+            *stages,
+            {"run": str(args.run), "timesteps": best["timesteps"] - _start(record), "wall_time_min": record["wall_time_min"]},
+        ],  # fmt: skip
+    }
+    (HERE / f"{args.name}.train.json").write_text(json.dumps(train, indent=1))
+    note = {"chosen": best, "candidates": scores, "validation_episodes": args.episodes, "validation_seed": VALIDATION_SEED,
+            "rule": "highest validation success, then fewest steps"}  # fmt: skip
+    (HERE / f"{args.name}.best.json").write_text(json.dumps(note, indent=1))
+    print(f"shipped {args.run / best['file']} as models/{args.name}.zip")
+
+
+def _start(record: dict) -> int:
+    """Timesteps the run started from (a warm start counts its own steps from 0; a resume from its checkpoint)."""
+    segments = record.get("segments") or [{"from_timesteps": 0}]
+    return int(segments[0]["from_timesteps"])
+
+
+if __name__ == "__main__":
+    main()
