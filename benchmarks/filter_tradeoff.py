@@ -284,6 +284,51 @@ def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     return lines
 
 
+def why_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    """The diagnosis in words, with the numbers of the stored runs."""
+    scratch, shipped = records.get(("scratch", "legacy")), records.get(("nav6", "legacy"))
+    if scratch is None or shipped is None:
+        return []
+    kept = scratch["curves"]["comm/kept_edge_fraction"]
+    kl = scratch["curves"]["comm/kl_in_range_mean"]
+    prior = scratch["curves"]["train/cd_kl"]
+    profile = shipped["edge_map"]
+    margins = profile["margin"]
+    nav15 = {k[1]: r for k, r in records.items() if k[0] == "nav15"}
+    lines = [
+        "**Why the first filter kept every edge.** Today's recipe from scratch (`scratch / legacy`, navigation",
+        f"curriculum stage N=3, {scratch['timesteps']:,} steps) and the shipped N=6 model fine-tuned further",
+        "(`nav6 / legacy`) show the four causes:",
+        "",
+        "1. *Nothing asks for fewer edges.* PPO's loss has no communication term, and a kept edge only adds input",
+        "   to the attention, which can weigh it down. From scratch the kept fraction rose from "
+        f"{kept[0][1]:.2f} to {kept[-1][1]:.2f}.",
+        f"2. *The KL's scale drifts.* The in-range cognition difference fell from {kl[0][1]:.2f} to {kl[-1][1]:.3f}",
+        f"   while the VAE's prior term KL(q || N(0, I)) went from {prior[0][1]:.2f} to {prior[-1][1]:.2f}: the",
+        "   posteriors collapsed onto the prior (the cognitions carry little of the observation), so f's input",
+        "   log(1 + KL) shrank toward 0",
+        "   and a threshold learned early loses its meaning.",
+        f"3. *f saturates.* The shipped model's f gives a margin of {margins[0]:+.1f} at KL = 0 and {margins[-1]:+.1f} at",
+        f"   KL = 1000: P(keep) = {profile['p_keep'][0]:.5f}, and the straight-through gradient factor p(1 - p) is",
+        f"   {profile['st_gradient'][0]:.1e}. Once there, the filter cannot learn to drop anything.",
+        "4. *f's parametrisation.* A ReLU MLP of one scalar can be flat (dead units) and need not decrease: nothing",
+        "   tied a larger cognition difference to a lower keep probability, which is the paper's reasoning.",
+        "",
+        "**What changed.** f is now non-increasing by construction (learned threshold and slope) on the KL divided",
+        "by its running in-range mean; a Lagrange multiplier holds the expected kept fraction at a target; the",
+        "budget's gradient reaches f only; and the update reuses the rollout's edge noise. The last two were found",
+        "here: with the gradient through the KL (`_enc`) the encoder pushed the cognitions apart to drop edges",
+    ]
+    if "mono_target40_fast_enc" in nav15:
+        enc = nav15["mono_target40_fast_enc"]["curves"]["comm/kl_in_range_mean"]
+        lines.append(f"(in-range KL {enc[0][1]:.1f} -> {enc[-1][1]:.1f} at N=15) and the team scattered (reward "
+                     f"{nav15['mono_target40_fast_enc']['summary']['reward_mean']:.2f});")  # fmt: skip
+    if "mono_target40_fast_resample" in nav15:
+        lines.append("with resampled edges (`_resample`) PPO's ratio was noise and N=15 learned nothing (success "
+                     f"{nav15['mono_target40_fast_resample']['summary']['success_mean']:.0f}%).")  # fmt: skip
+    return lines + [""]
+
+
 def profile_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     rows = [(key, r["edge_map"]) for key, r in sorted(records.items()) if r.get("edge_map")]
     if not rows:
@@ -329,7 +374,8 @@ def main() -> None:
     if args.report:
         records = load_records()
         publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write)
-        publish("filter_diagnosis", diagnosis_lines(records) + profile_lines(records), write=not args.no_write)
+        diagnosis = diagnosis_lines(records) + profile_lines(records) + why_lines(records)
+        publish("filter_diagnosis", diagnosis, write=not args.no_write)
 
 
 if __name__ == "__main__":

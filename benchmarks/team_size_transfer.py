@@ -28,11 +28,12 @@ def main() -> None:
         "## Team-size transfer (`benchmarks/team_size_transfer.py`)",
         "",
         f"Shipped navigation models trained at N=6, evaluated at other N without retraining; {args.episodes} episodes",
-        f"each, deterministic, on {machine()}. Success in %, steps and reward as mean (std).",
+        f"each, deterministic, on {machine()}. Success in %, steps and reward as mean (std); messages = kept",
+        "neighbours per agent per step, kept = messages / in-range candidates.",
         "",
-        "| N | MACD-RL success | MACD-RL steps | MACD-RL reward | TRANSFER success | TRANSFER steps | TRANSFER reward "
-        "| MACD vs TRANSFER |",
-        "|---|---|---|---|---|---|---|---|",
+        "| N | MACD-RL success | MACD-RL steps | MACD-RL reward | MACD-RL messages (kept) | TRANSFER success "
+        "| TRANSFER steps | TRANSFER reward | TRANSFER messages (kept) | MACD vs TRANSFER |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n in (6, 15, 20, 29):
         env_kwargs = {"n_agents": n}
@@ -50,6 +51,7 @@ def main() -> None:
                 else f"{s['reward_mean']:.3f} ({s['reward_std']:.3f})"
                 for m in METRICS
             ]
+            cells.append(f"{s['messages_mean']:.2f} ({s['kept_fraction']:.2f})")
         marks = " ".join(
             welch_mark(getattr(results["macd"], m), getattr(results["transfer"], m), HIGHER_IS_BETTER[m]) for m in METRICS
         )
