@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 import yaml
+from conftest import TINY_RUN as TINY
+from conftest import write_run_config
 from PIL import Image
 
 from sb3_macd import MACDPPO, make_vec_env
@@ -13,26 +15,11 @@ from sb3_macd.envs import make_scenario
 from sb3_macd.envs.render import _AGENT, _DROPPED, _KEPT, _SUCCESS, render_frame
 from sb3_macd.visualize import episode, record_episode
 
-TINY = {
-    "env": "navigation",
-    "env_kwargs": {"n_agents": 3, "max_steps": 12},
-    "method": "macd",
-    "n_envs": 4,
-    "total_timesteps": 128,
-    "policy_kwargs": {"hidden_dim": 16, "cognition_dim": 4, "n_heads": 2, "n_hops": 1},
-    "algo_kwargs": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-    "eval_freq": 64,
-    "eval_episodes": 2,
-    "checkpoint_freq": 64,
-    "torch_threads": 1,
-}
-
 
 @pytest.fixture
 def tiny_config(tmp_path):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(TINY))
-    return path
+    return write_run_config(tmp_path, env_kwargs={"n_agents": 3, "max_steps": 12}, total_timesteps=128,
+                            eval_episodes=2, checkpoint_freq=64)  # fmt: skip
 
 
 def _px(scenario, p, size=480):

@@ -10,31 +10,18 @@ import time
 
 import pytest
 import yaml
+from conftest import TINY_RUN as TINY
+from conftest import write_run_config
 
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.runs import memory_estimate, read_run_state
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-TINY = {
-    "env": "navigation",
-    "env_kwargs": {"n_agents": 3, "max_steps": 20},
-    "method": "macd",
-    "n_envs": 4,
-    "total_timesteps": 256,
-    "policy_kwargs": {"hidden_dim": 16, "cognition_dim": 4, "n_heads": 2, "n_hops": 1},
-    "algo_kwargs": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-    "eval_freq": 64,
-    "eval_episodes": 2,
-    "checkpoint_freq": 64,
-    "torch_threads": 1,
-}
 
 
 def write_config(tmp_path, name="tiny.yaml", **changes):
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump({**TINY, **changes}))
-    return path
+    return write_run_config(tmp_path, name, **{"checkpoint_freq": 64, "eval_episodes": 2, **changes})
 
 
 def cli(*args, cwd):

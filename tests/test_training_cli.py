@@ -15,27 +15,6 @@ from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, welch_mark
 from sb3_macd.training import CONFIG_DIR, METHODS, TrainingMonitor, build_model, load_config, load_scenario_config
 
-TINY = {
-    "env": "navigation",
-    "env_kwargs": {"n_agents": 3, "max_steps": 20},
-    "method": "macd",
-    "n_envs": 4,
-    "total_timesteps": 256,
-    "policy_kwargs": {"hidden_dim": 16, "cognition_dim": 4, "n_heads": 2, "n_hops": 1},
-    "algo_kwargs": {"n_steps": 16, "batch_size": 32, "n_epochs": 1, "learning_rate": "lin_1e-3"},
-    "eval_freq": 64,
-    "eval_episodes": 3,
-    "checkpoint_freq": 128,
-    "torch_threads": 1,
-}
-
-
-@pytest.fixture
-def tiny_config(tmp_path):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(TINY))
-    return path
-
 
 def train_tiny(config, out, *extra):
     return train_main(["--config", str(config), "--out", str(out), "--no-progress", *extra])
