@@ -6,8 +6,8 @@ The rule (the same for every method): among the run's ``best_model.zip``, its la
 ``model.zip``, the one with the highest success on ``--episodes`` validation episodes (seeds 500,000 + k, apart
 from training and from the evaluation seeds of the tables), then the fewest steps. Writes ``<name>.zip``,
 ``<name>.yaml`` (the run's config), ``<name>.train.json``, ``<name>.evaluations.jsonl`` and ``<name>.best.json``
-(which candidate, and the others' scores). ``--stage-of`` keeps an earlier stage's record beside it: the
-shipped ``train.json`` then adds up the stages' timesteps and minutes.
+(which candidate, and the others' scores). ``--stages`` takes the ``train.json`` records of earlier stages: the
+shipped ``train.json`` then adds up the stages' timesteps (up to the chosen model) and minutes (whole runs).
 """
 
 from __future__ import annotations

@@ -273,7 +273,7 @@ class TrainingMonitor(BaseCallback):
         self.reached_threshold = False
         self._next_eval = self._next_ckpt = 0
         self._bar = None
-        self._t0 = time.time()
+        self._t0 = self._last_heartbeat = time.time()
 
     def _on_training_start(self) -> None:
         n = self.model.num_timesteps
@@ -298,6 +298,10 @@ class TrainingMonitor(BaseCallback):
     def _on_step(self) -> bool:
         if self.stop:  # SIGINT / SIGTERM: train() saves a checkpoint once learn() has returned
             return False
+        if self.segments is not None and time.time() - self._last_heartbeat > 30:
+            # training.json keeps this segment's time even if the process is killed before the next checkpoint
+            self._last_heartbeat = time.time()
+            self.segments.update(self.model.num_timesteps)
         for info in self.locals["infos"]:
             if "success" in info:
                 self.recent_success.append(float(info["success"]))
