@@ -214,7 +214,8 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "0.5/0.4 with a Lagrange multiplier (`lagrange_lr` 0.5). Ablations: `_resample` draws new edges in the",
         "update instead of reusing the rollout's (`store_edge_noise=False`); `_enc` also lets the cost's gradient",
         "reach the cognitions through the KL (`cost_through_kl=True`); `mono_target50_enc` is that with",
-        "`lagrange_lr` 0.05. Default chosen: `mono_target40_fast` (the shipped configs).",
+        "`lagrange_lr` 0.05. Default: `mono_target40_fast`, in every MACD-RL config but the N=6 navigation",
+        "fine-tuning one, which holds 0.6 (models/README.md: 0.4 cost that stage 10 points of success).",
         "",
     ]
     for scenario in ("nav6", "nav15", "pp5v2"):
@@ -247,7 +248,44 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
                 f"| {r['wall_min']} |"
             )
         lines.append("")
-    return lines
+    return lines + verdict_lines(records)
+
+
+DEFAULT = "mono_target40_fast"
+#: the runs whose filter curves the diagnosis shows
+DIAGNOSED = [
+    ("scratch", "legacy"),
+    ("nav6", "legacy"),
+    ("nav6", DEFAULT),
+    ("nav15", DEFAULT),
+    ("nav15", "mono_target40_fast_resample"),
+    ("nav15", "mono_target40_fast_enc"),
+    ("pp5v2", DEFAULT),
+]
+
+
+def verdict_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    """Does the default keep at most half of the in-range edges at N >= 15 and do at least as well as TRANSFER?"""
+    lines = [f"**The default (`{DEFAULT}`) against TRANSFER**, same warm start, budget and seed:", ""]
+    for scenario in ("nav6", "nav15", "pp5v2"):
+        ours, base = records.get((scenario, DEFAULT)), records.get((scenario, "transfer"))
+        if ours is None or base is None:
+            continue
+        a, b = as_results(ours), as_results(base)
+        marks = {m: welch_mark(getattr(a, m), getattr(b, m), HIGHER_IS_BETTER[m]) for m in METRICS}
+        as_good = "-" not in marks.values()
+        kept = ours["summary"]["kept_fraction"]
+        verdict = "at least as well as TRANSFER" if as_good else "worse than TRANSFER in " + ", ".join(
+            m for m, mark in marks.items() if mark == "-"
+        )
+        lines.append(
+            f"- {scenario}: keeps {kept:.0%} of the in-range edges ({ours['summary']['messages_mean']:.2f} of "
+            f"{ours['summary']['candidates_mean']:.2f} per agent per step) and does {verdict} "
+            f"(success {ours['summary']['success_mean']:.0f}% vs {base['summary']['success_mean']:.0f}%, steps "
+            f"{ours['summary']['steps_mean']:.2f} vs {base['summary']['steps_mean']:.2f}; marks "
+            f"{' '.join(marks.values())})."
+        )
+    return lines + [""]
 
 
 def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
@@ -259,10 +297,11 @@ def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "in-range pairs. Rows every ~10% of the run.",
         "",
     ]
-    for (scenario, setting), r in sorted(records.items()):
-        curves = r["curves"]
-        if "comm/kl_in_range_mean" not in curves:
+    for key in DIAGNOSED:
+        if key not in records or "comm/kl_in_range_mean" not in records[key]["curves"]:
             continue
+        (scenario, setting), r = key, records[key]
+        curves = r["curves"]
         kept = dict(map(tuple, curves.get("comm/kept_edge_fraction", [])))
         p_keep = dict(map(tuple, curves.get("comm/expected_kept_fraction", [])))
         kl_mean = dict(map(tuple, curves.get("comm/kl_in_range_mean", [])))
