@@ -7,9 +7,10 @@ One run trains one (scenario, setting) cell and evaluates it; ``--report`` write
     python benchmarks/filter_tradeoff.py --report                       # sections filter_tradeoff, filter_diagnosis
 
 Scenarios. ``nav6`` and ``nav15``: navigation at N = 6 and 15 with the second-stage config
-(``navigation_<method>_finetune.yaml``), warm-started from the shipped N=6 model of the method's family
-(MACD-RL variants from ``navigation_n6_macd.zip``, TRANSFER and ``none`` from ``navigation_n6_transfer.zip``).
-``pp5v2``: predator-prey 5v2 with ``predator_prey_<method>.yaml``, warm-started from the shipped 3v1 models.
+(``navigation_<method>_finetune.yaml``), warm-started from the N=6 model of the method's family shipped before
+the filter existed (``benchmarks/filter/start/``: MACD-RL variants from ``navigation_n6_macd.zip``, TRANSFER and
+``none`` from ``navigation_n6_transfer.zip``). ``pp5v2``: predator-prey 5v2 with ``predator_prey_<method>.yaml``,
+warm-started from the 3v1 models shipped then.
 ``scratch``: navigation N=6 from scratch with ``navigation_macd.yaml`` (curriculum 3 -> 6), for the diagnosis.
 A warm start from a model with the unconstrained f leaves a monotone f at its initialisation (the rest is copied).
 
@@ -37,6 +38,9 @@ from sb3_macd.training import load_config, train  # noqa: E402
 
 OUT = ROOT / "runs" / "filter_tradeoff"
 STORE = ROOT / "benchmarks" / "filter"
+#: the warm starts: the models shipped before the filter existed (commit a259f48), kept so that every cell starts
+#: from the same weights whatever models/ holds now
+START = STORE / "start"
 
 #: name -> (method, policy_kwargs, algo_kwargs) on top of the scenario's config and of NO_FILTER_COST
 MONO = {"edge_fn": "monotone", "kl_norm": True}
@@ -110,7 +114,7 @@ def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int
     config["eval_freq"] = config["total_timesteps"] // 4
     config["checkpoint_freq"] = config["total_timesteps"] // 4
     config["torch_threads"] = threads
-    init = ROOT / "models" / init_name.format(m=family(method)) if init_name else None
+    init = START / init_name.format(m=family(method)) if init_name else None
     return config, init
 
 
@@ -275,8 +279,10 @@ def verdict_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         marks = {m: welch_mark(getattr(a, m), getattr(b, m), HIGHER_IS_BETTER[m]) for m in METRICS}
         as_good = "-" not in marks.values()
         kept = ours["summary"]["kept_fraction"]
-        verdict = "at least as well as TRANSFER" if as_good else "worse than TRANSFER in " + ", ".join(
-            m for m, mark in marks.items() if mark == "-"
+        verdict = (
+            "at least as well as TRANSFER"
+            if as_good
+            else "worse than TRANSFER in " + ", ".join(m for m, mark in marks.items() if mark == "-")
         )
         lines.append(
             f"- {scenario}: keeps {kept:.0%} of the in-range edges ({ours['summary']['messages_mean']:.2f} of "

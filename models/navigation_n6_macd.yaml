@@ -4,13 +4,16 @@ env_kwargs:
 method: macd
 seed: 0
 n_envs: 32
-total_timesteps: 3500000
+total_timesteps: 1000000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
   n_hops: 2
   tau: 1.0
+  edge_fn: monotone
+  edge_threshold: 1.0
+  kl_norm: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -24,6 +27,9 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   ratio_mode: joint
+  target_kept_fraction: 0.6
+  lagrange_lr: 0.5
+  comm_coef: 0.0
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000

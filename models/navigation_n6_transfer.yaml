@@ -4,7 +4,7 @@ env_kwargs:
 method: transfer
 seed: 0
 n_envs: 32
-total_timesteps: 3500000
+total_timesteps: 1000000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16

@@ -46,8 +46,15 @@ def main() -> None:
         model = MACDPPO.load(path, env=env, device="cpu")
         result = run_episodes(model, scenario["env"], scenario["env_kwargs"], args.episodes, seed=VALIDATION_SEED)
         s = result.summary()
-        scores.append({"file": path.name, "timesteps": int(model.num_timesteps), "success": s["success_mean"] / 100,
-                       "steps": round(s["steps_mean"], 3), "kept_fraction": round(s["kept_fraction"], 3)})  # fmt: skip
+        scores.append(
+            {
+                "file": str(path.relative_to(args.run)),
+                "timesteps": int(model.num_timesteps),
+                "success": s["success_mean"] / 100,
+                "steps": round(s["steps_mean"], 3),
+                "kept_fraction": round(s["kept_fraction"], 3),
+            }
+        )
         print(scores[-1])
     best = max(scores, key=lambda r: (r["success"], -r["steps"]))
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")

@@ -176,7 +176,16 @@ def attention_plot(
     colours, hatches = _category_colours(kept, in_range, agent)
     for hop, (ax, row) in enumerate(zip(axes[1 : 1 + len(rows)], rows)):
         ax.bar(labels, row, color=colours, hatch=hatches, edgecolor="dimgrey")
-        ax.set_ylim(0, 1)
+        # A marker under every agent, so that those with no attention still show what they were.
+        for j in range(len(kept)):
+            style = {"black": ("s", "black"), "tab:orange": ("s", "tab:orange"), "lightgrey": ("x", "dimgrey")}
+            marker, colour = style.get(colours[j], ("o", "dimgrey"))
+            if marker == "o":
+                ax.scatter([j], [-0.035], marker="o", s=28, facecolors="none", edgecolors=colour, clip_on=False)
+            else:
+                ax.scatter([j], [-0.035], marker=marker, s=28, c=colour, linewidths=1.2, clip_on=False)
+        ax.axhline(0, color="dimgrey", linewidth=0.6)
+        ax.set_ylim(-0.07, 1)
         ax.set_xlabel("agent")
         ax.set_ylabel("attention (mean over heads)")
         ax.set_title(f"agent {agent}, hop {hop + 1} of {len(rows)}")
@@ -188,15 +197,17 @@ def attention_plot(
         ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=labels)
         fractions = kept_history.mean(0)
         for j, fraction in enumerate(fractions):
-            ax.text(j + 1, 1.02, f"{fraction:.0%}", ha="center", va="bottom", fontsize=7, color="tab:orange")
-        ax.set_ylim(0, 1.1)
+            ax.text(j + 1, 1.02, f"{fraction:.0%}", ha="center", va="bottom", fontsize=7, color="tab:orange", rotation=90)
+        ax.set_ylim(0, 1.2)
         ax.set_xlabel("agent (orange: share of steps kept)")
         ax.set_title(f"agent {agent}'s last-hop attention over {len(history)} steps")
+    from matplotlib.lines import Line2D
+
     handles = [
         Patch(color="black", label=f"agent {agent} itself"),
         Patch(color="tab:orange", label="kept neighbour"),
-        Patch(facecolor="lightgrey", hatch="//", edgecolor="dimgrey", label="in range, dropped"),
-        Patch(facecolor="white", hatch="..", edgecolor="dimgrey", label="out of range"),
+        Line2D([], [], marker="x", color="dimgrey", linestyle="none", label="in range, dropped (no attention)"),
+        Line2D([], [], marker="o", markerfacecolor="none", color="dimgrey", linestyle="none", label="out of range"),
     ]
     fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
