@@ -1,6 +1,7 @@
 """The cognition-difference filter: monotone f, communication cost, Lagrange target, tau annealing, message counts."""
 
 import csv
+import pathlib
 
 import numpy as np
 import pytest
@@ -11,6 +12,10 @@ from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.evaluation import _act, results_table, run_episodes
 from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
 
+#: the N=6 MACD-RL model shipped before the filter existed: its f kept every edge
+PRE_FILTER_MODEL = (
+    pathlib.Path(__file__).resolve().parent.parent / "benchmarks" / "filter" / "start" / "navigation_n6_macd.zip"
+)
 TINY = dict(policy_kwargs=dict(hidden_dim=16, cognition_dim=4, n_heads=2, n_hops=1))
 
 
@@ -165,7 +170,7 @@ def _approx_kls(store_noise: bool) -> list[float]:
     model = MACDPPO(
         "MACDPolicy", env, n_steps=32, batch_size=128, n_epochs=1, seed=0, learning_rate=0.0, store_edge_noise=store_noise
     )
-    warm_start(model, MACDPPO.load("models/navigation_n6_macd.zip", env=env))  # a trained policy, a fresh f
+    warm_start(model, MACDPPO.load(PRE_FILTER_MODEL, env=env))  # a trained policy, a fresh f
     logs = []
     model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
     model.learn(4 * 32 * 3)
