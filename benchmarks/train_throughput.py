@@ -11,6 +11,7 @@ and each figure is the median over repeats of timed ``learn()`` calls after a wa
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -36,9 +37,12 @@ LEGEND = [
 N_ENVS = {6: None, 29: 8}
 
 
+PPO_KWARGS = set(inspect.signature(PPO.__init__).parameters)
+
+
 def build(policy: str, n_agents: int, config: dict):
     env = make_vec_env("navigation", N_ENVS[n_agents] or config["n_envs"], seed=0, n_agents=n_agents)
-    algo = {k: v for k, v in config["algo_kwargs"].items() if k not in ("cd_coef", "ratio_mode")}
+    algo = {k: v for k, v in config["algo_kwargs"].items() if k in PPO_KWARGS}  # plain PPO: no MACD-RL terms
     if policy == "mlp":
         return PPO("MultiInputPolicy", env, seed=0, **algo)
     policy_kwargs = {**config["policy_kwargs"], "comm": policy, **VARIANTS.get(policy, {})}
