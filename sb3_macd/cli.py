@@ -193,6 +193,8 @@ def train_main(argv: list[str] | None = None) -> int:
                 from sb3_macd.runs import checkpoint_run_dir
 
                 out = checkpoint_run_dir(args.resume)  # a resume continues in the checkpoint's own run folder
+                if not ((out / "run.json").is_file() or (out / "config.yaml").is_file()):
+                    raise ValueError(f"{out} is not a run folder (no run.json or config.yaml): pass --out for the resumed run")
             else:
                 out = pathlib.Path("runs") / run_name(run_config)
             runs.append((run_config, out))

@@ -70,6 +70,7 @@ def test_resume_refuses_what_it_cannot_do_exactly(tmp_path, capsys):
     lonely.write_bytes((out / "model.zip").read_bytes())
     for argv, message in (
         (["--resume", str(lonely)], "no config.yaml"),
+        (["--resume", str(lonely), "--config", str(config)], "not a run folder"),
         (["--resume", str(out / "model.zip"), "--init-from", str(out / "model.zip")], "only one of them"),
     ):
         with pytest.raises(SystemExit) as stop:
