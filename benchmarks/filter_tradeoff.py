@@ -72,6 +72,7 @@ SETTINGS: dict[str, tuple[str, dict, dict]] = {
 SCENARIOS: dict[str, tuple[str, dict, str, str | None, int]] = {
     "nav6": ("navigation", {"n_agents": 6}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 300_000),
     "nav15": ("navigation", {"n_agents": 15}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 200_000),
+    "nav15_400k": ("navigation", {"n_agents": 15}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 400_000),
     "pp5v2": (
         "predator_prey",
         {"n_predators": 5, "n_preys": 2},
@@ -222,7 +223,7 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "fine-tuning one, which holds 0.6 (models/README.md: 0.4 cost that stage 10 points of success).",
         "",
     ]
-    for scenario in ("nav6", "nav15", "pp5v2"):
+    for scenario in ("nav6", "nav15", "nav15_400k", "pp5v2"):
         cells = {s: r for (sc, s), r in records.items() if sc == scenario}
         if not cells:
             continue
@@ -271,7 +272,7 @@ DIAGNOSED = [
 def verdict_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     """Does the default keep at most half of the in-range edges at N >= 15 and do at least as well as TRANSFER?"""
     lines = [f"**The default (`{DEFAULT}`) against TRANSFER**, same warm start, budget and seed:", ""]
-    for scenario in ("nav6", "nav15", "pp5v2"):
+    for scenario in ("nav6", "nav15", "nav15_400k", "pp5v2"):
         ours, base = records.get((scenario, DEFAULT)), records.get((scenario, "transfer"))
         if ours is None or base is None:
             continue
