@@ -181,10 +181,9 @@ class MACDPPO(PPO):
         actions = data.actions.long()
         total = len(actions)
         edge_noise = None
-        if use_cdn_noise := (isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer) and policy.comm_mode == "cdn"):
+        if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer) and policy.comm_mode == "cdn":
             stored = self.rollout_buffer.noise_of_last_samples()
             edge_noise = None if stored is None else th.as_tensor(stored, device=self.device)
-        del use_cdn_noise
         old_agent_log_prob = (
             self._agent_log_probs(data.observations, actions, edge_noise) if self.ratio_mode == "agent" else None
         )
@@ -238,7 +237,7 @@ class MACDPPO(PPO):
                     logs["prior"].append(cdn.prior_kl.item())
                     if use_cd:
                         loss = loss + self.cd_coef * cd_loss
-                    keep_prob = th.sigmoid(cdn.keep_margin) if self.cost_through_kl else cdn.keep_prob
+                    keep_prob = policy.features_extractor.cdn.keep_probability(cdn, through_kl=self.cost_through_kl)
                     expected_kept, kl_mean, kl_median = in_range_statistics(keep_prob, cdn.kl, obs["comm"])
                     if cost > 0 and expected_kept is not None:
                         loss = loss + cost * expected_kept

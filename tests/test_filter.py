@@ -52,9 +52,10 @@ def test_kl_scale_follows_the_in_range_kl_in_training_only():
 def _kept_probability(model, obs):
     with th.no_grad():
         obs_tensor, _ = model.policy.obs_to_tensor(obs)
-        cdn = model.policy.features_extractor.cdn.eval()(obs_tensor["obs"], obs_tensor["comm"], deterministic=True)
+        network = model.policy.features_extractor.cdn.eval()
+        cdn = network(obs_tensor["obs"], obs_tensor["comm"], deterministic=True)
         candidates = obs_tensor["comm"] * (1 - th.eye(obs_tensor["comm"].shape[-1]))
-        return float((cdn.keep_prob * candidates).sum() / candidates.sum())
+        return float((network.keep_probability(cdn) * candidates).sum() / candidates.sum())
 
 
 def test_a_communication_cost_lowers_the_kept_fraction():

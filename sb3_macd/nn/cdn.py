@@ -80,7 +80,7 @@ class CDNOutput(NamedTuple):
     logvar: th.Tensor  #: (B, N, C)
     kl: th.Tensor  #: cognition difference KL(q_i || q_j), (B, N, N)
     keep_margin: th.Tensor  #: f(KL) = l_keep - l_drop, (B, N, N)
-    keep_prob: th.Tensor  #: P(keep) = sigmoid(f(KL.detach())): the expected edge, differentiable in f only, (B, N, N)
+    edge_x: th.Tensor  #: f's input x: log(1 + KL), normalised when kl_norm, (B, N, N)
     edges: th.Tensor  #: kept edges (straight-through 0/1), limited to comm, self kept, (B, N, N)
     recon_loss: th.Tensor  #: L2 reconstruction, summed over features, mean over agents, scalar
     prior_kl: th.Tensor  #: KL(q || N(0, I)), summed over C, mean over agents, scalar
@@ -215,9 +215,6 @@ class CognitionDifferenceNetwork(nn.Module):
         kl = pairwise_gaussian_kl(mu, logvar)
         x = self.edge_input(kl, comm)
         margin = self.edge_fn(x)
-        # A price on kept edges (MACDPPO's comm_coef / target_kept_fraction) should move the gate, not the
-        # cognitions: through the KL it would push every posterior apart and wreck the encoder.
-        keep_prob = th.sigmoid(self.edge_fn(x.detach()))
         if deterministic:
             keep = (margin > 0).to(obs.dtype)
         else:
@@ -228,4 +225,13 @@ class CognitionDifferenceNetwork(nn.Module):
         n = obs.shape[1]
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         edges = keep * comm * (1.0 - eye) + eye
-        return CDNOutput(hidden, cognition, mu, logvar, kl, margin, keep_prob, edges, recon_loss, prior_kl)
+        return CDNOutput(hidden, cognition, mu, logvar, kl, margin, x, edges, recon_loss, prior_kl)
+
+    def keep_probability(self, out: CDNOutput, through_kl: bool = False) -> th.Tensor:
+        """P(keep) = sigmoid(f(x)) of every edge of ``out``: the expected edge under the Gumbel noise, what a price
+        on kept edges (MACDPPO's ``comm_coef`` / ``target_kept_fraction``) acts on. By default it is differentiable
+        in f only: a price should move the gate, not the cognitions (through the KL it pushes every posterior
+        apart and wrecks the encoder); ``through_kl=True`` is that ablation."""
+        if through_kl:
+            return th.sigmoid(out.keep_margin)
+        return th.sigmoid(self.edge_fn(out.edge_x.detach()))
