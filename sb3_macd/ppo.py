@@ -16,6 +16,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance
 
 from sb3_macd.buffers import EdgeNoiseRolloutBuffer
+from sb3_macd.nn.cdn import in_range_candidates
 from sb3_macd.policies import MACDPolicy
 
 RATIO_MODES = ("agent", "joint")
@@ -350,7 +351,7 @@ class MACDPPO(PPO):
         from sb3_macd.serialization import read_data, safe_custom_objects
 
         data = read_data(path)
-        objects: dict[str, Any] = {} if trusted else safe_custom_objects(path, env)
+        objects: dict[str, Any] = {} if trusted else safe_custom_objects(path, env, data)
         objects.update(custom_objects or {})
         policy_kwargs = data.get("policy_kwargs") if isinstance(data.get("policy_kwargs"), dict) else {}
         module = data.get("policy_class", {}).get("__module__") if isinstance(data.get("policy_class"), dict) else None
@@ -410,8 +411,7 @@ def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> No
 def in_range_statistics(keep_prob: th.Tensor, kl: th.Tensor, comm: th.Tensor) -> tuple[th.Tensor | None, float, float]:
     """Over in-range candidate edges (self excluded): the mean soft keep probability (differentiable; the
     expected kept fraction), and the mean and median cognition difference KL. None and NaNs with no candidate."""
-    n = comm.shape[-1]
-    candidates = comm * (1.0 - th.eye(n, dtype=comm.dtype, device=comm.device))
+    candidates = in_range_candidates(comm)
     count = candidates.sum()
     if count == 0:
         return None, float("nan"), float("nan")
@@ -425,6 +425,6 @@ def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:
     n = edges.shape[-1]
     off_diagonal = 1.0 - th.eye(n, dtype=edges.dtype, device=edges.device)
     kept = edges.detach() * off_diagonal
-    candidates = (comm * off_diagonal).sum()
+    candidates = in_range_candidates(comm).sum()
     fraction = ((kept * comm).sum() / candidates).item() if candidates > 0 else float("nan")
     return fraction, (kept.sum() / (edges.shape[0] * n)).item()

@@ -18,9 +18,6 @@ import re
 import zipfile
 from typing import Any
 
-#: What our files may carry that plain SB3 ignores (not ``.pth``): written with the model, as one archive.
-EXTRA_FILES = ("sb3_macd/normalizer.json", "sb3_macd/run_state.json")
-
 
 def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
     if isinstance(path, io.BufferedIOBase):
@@ -54,7 +51,7 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
 
 
 def read_extra(path: str | os.PathLike, name: str) -> dict[str, Any] | None:
-    """One of :data:`EXTRA_FILES` from the zip, or None when absent."""
+    """A JSON file carried in the zip beside the model (``sb3_macd.runs.NORMALIZER`` / ``RUN_STATE``), or None."""
     with _open(path) as archive:
         if name not in archive.namelist():
             return None
@@ -95,17 +92,20 @@ def _constant_schedule(description: Any, default: float) -> Any:
     return ConstantSchedule(float(match.group(1)) if match else default)
 
 
-def safe_custom_objects(path: str | os.PathLike | io.BufferedIOBase, env: Any = None) -> dict[str, Any]:
+def safe_custom_objects(
+    path: str | os.PathLike | io.BufferedIOBase, env: Any = None, data: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """``custom_objects`` for SB3's ``load`` that leave nothing of ``path`` to unpickle.
 
     :param env: the env the model will run in; its spaces are used when the file records no scenario
+    :param data: the zip's :func:`read_data`, when the caller has read it already
     :raises ValueError: for a policy class that is not MACDPolicy, or spaces that cannot be rebuilt
     """
     from sb3_macd.buffers import EdgeNoiseRolloutBuffer
     from sb3_macd.envs.vec import make_vec_env
     from sb3_macd.policies import MACDPolicy
 
-    data = read_data(path)
+    data = read_data(path) if data is None else data
     policy = data.get("policy_class")
     module = policy.get("__module__") if isinstance(policy, dict) else None
     if module != "sb3_macd.policies":

@@ -44,6 +44,12 @@ def pairwise_gaussian_kl(mu: th.Tensor, logvar: th.Tensor) -> th.Tensor:
     return kl.clamp_min(0.0)  # rounding can dip a hair below zero on the diagonal
 
 
+def in_range_candidates(comm: th.Tensor) -> th.Tensor:
+    """The candidate edges: agents within communication range of each other, self excluded, ``(..., N, N)``."""
+    n = comm.shape[-1]
+    return comm * (1.0 - th.eye(n, dtype=comm.dtype, device=comm.device))
+
+
 def logistic_noise(like: th.Tensor) -> th.Tensor:
     """``g_keep - g_drop`` for two independent standard Gumbels: a standard logistic sample ``log u - log(1 - u)``."""
     u = th.rand_like(like).clamp_(1e-6, 1.0 - 1e-6)
@@ -183,7 +189,7 @@ class CognitionDifferenceNetwork(nn.Module):
             return x
         if self.training:
             with th.no_grad():
-                candidates = comm * (1.0 - th.eye(comm.shape[-1], dtype=comm.dtype, device=comm.device))
+                candidates = in_range_candidates(comm)
                 count = candidates.sum()
                 if count > 0:
                     batch_mean = (x * candidates).sum() / count
