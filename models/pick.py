@@ -17,19 +17,9 @@ import json
 import pathlib
 import shutil
 
-from sb3_macd import MACDPPO
-from sb3_macd.envs.vec import make_vec_env
-from sb3_macd.evaluation import run_episodes
-from sb3_macd.runs import read_run_state
-from sb3_macd.training import VALIDATION_SEED, load_scenario_config
+from sb3_macd.training import VALIDATION_SEED, choose_model
 
 HERE = pathlib.Path(__file__).resolve().parent
-
-
-def candidates(run: pathlib.Path) -> list[pathlib.Path]:
-    checkpoints = sorted((run / "checkpoints").glob("ckpt_*.zip"), key=lambda p: read_run_state(p)["timesteps"])
-    found = [run / "best_model.zip", *checkpoints[-4:], run / "model.zip"]
-    return [p for p in found if p.is_file()]
 
 
 def main() -> None:
@@ -39,24 +29,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     args = parser.parse_args()
-    scores = []
-    for path in candidates(args.run):
-        scenario = load_scenario_config(path)
-        env = make_vec_env(scenario["env"], 1, **scenario["env_kwargs"])
-        model = MACDPPO.load(path, env=env, device="cpu")
-        result = run_episodes(model, scenario["env"], scenario["env_kwargs"], args.episodes, seed=VALIDATION_SEED)
-        s = result.summary()
-        scores.append(
-            {
-                "file": str(path.relative_to(args.run)),
-                "timesteps": int(model.num_timesteps),
-                "success": s["success_mean"] / 100,
-                "steps": round(s["steps_mean"], 3),
-                "kept_fraction": round(s["kept_fraction"], 3),
-            }
-        )
-        print(scores[-1])
-    best = max(scores, key=lambda r: (r["success"], -r["steps"]))
+    best, scores = choose_model(args.run, args.episodes)
+    for score in scores:
+        print(score)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(args.run / "config.yaml", HERE / f"{args.name}.yaml")
     shutil.copy(args.run / "evaluations.jsonl", HERE / f"{args.name}.evaluations.jsonl")

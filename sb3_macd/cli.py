@@ -79,7 +79,48 @@ def train_parser() -> argparse.ArgumentParser:
         "--trust-model", action="store_true", help="load --resume/--init-from with SB3's unpickling (see README, Security)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    grid = p.add_argument_group("experiment grids and hyperparameter search on Ray Tune (see README, Sweeps)")
+    grid.add_argument(
+        "--sweep", metavar="SPEC.yaml", help="train every cell of a sweep spec (e.g. sb3_macd/sweeps/paper.yaml)"
+    )
+    grid.add_argument(
+        "--tune", metavar="SPACE.yaml", help="hyperparameter search (Optuna + ASHA), e.g. sb3_macd/sweeps/tune_navigation.yaml"
+    )
+    grid.add_argument("--trials", type=_positive_int, default=16, help="--tune: number of trials (default 16)")
+    grid.add_argument("--workers", type=_positive_int, default=1, help="trials at once (torch threads split between them)")
+    grid.add_argument("--address", metavar="HOST:PORT", help="join a running Ray cluster instead of starting one here")
     return p
+
+
+#: train.py flags that describe a single run, and so do not combine with --sweep / --tune
+SINGLE_RUN_FLAGS = ("env", "n_agents", "n_predators", "n_preys", "method", "timesteps", "seed", "n_envs", "config", "resume",
+                    "init_from", "curriculum", "eval_freq", "eval_episodes", "save_freq", "env_kwargs", "seeds")  # fmt: skip
+
+
+def grid_main(args: argparse.Namespace) -> int:
+    """``train.py --sweep`` and ``train.py --tune``."""
+    from sb3_macd import experiments
+
+    mode = "--sweep" if args.sweep else "--tune"
+    if args.sweep and args.tune:
+        raise ValueError("pass one of --sweep and --tune")
+    given = [f"--{k.replace('_', '-')}" for k in SINGLE_RUN_FLAGS if getattr(args, k) is not None]
+    if given:
+        raise ValueError(f"{given[0]} sets a single run; with {mode} the spec says it")
+    if args.sweep:
+        spec, cells = experiments.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
+        print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({args.workers} at a time)")
+        status = experiments.run_sweep(args.sweep, args.out, args.workers, args.address, args.threads)
+        failed = {k: v for k, v in status.items() if v != "done"}
+        print(f"{len(status) - len(failed)} of {len(status)} cells done")
+        for cell_id, error in failed.items():
+            print(f"failed: {cell_id}: {error}")
+        print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
+        return 1 if failed else 0
+    experiments.load_search(args.tune)
+    best = experiments.run_search(args.tune, args.trials, args.out, args.workers, args.address, args.threads)
+    print(f"best config: {best}\ntrain it with: python train.py --config {best}")
+    return 0
 
 
 def _positive_int(text: str) -> int:
@@ -173,6 +214,11 @@ def train_main(argv: list[str] | None = None) -> int:
 
     parser = train_parser()
     args = parser.parse_args(argv)
+    if args.sweep or args.tune:
+        try:
+            return grid_main(args)
+        except (ValueError, FileNotFoundError) as error:
+            parser.error(str(error))
     try:
         config = validate_config(resolve_train_config(args))
         make_scenario(config["env"], n_envs=1, **config["env_kwargs"])  # bad scenario arguments fail here, at once
@@ -272,7 +318,8 @@ def evaluate_parser() -> argparse.ArgumentParser:
         epilog=EVALUATE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("models", nargs="+", help="model zips (saved by train.py or MACDPPO.save)")
+    p.add_argument("models", nargs="*", help="model zips (saved by train.py or MACDPPO.save)")
+    p.add_argument("--sweep", metavar="DIR", help="a sweep folder (train.py --sweep): the paper's Tables I and II")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--baseline", help="model zip to compare against with the t-test (may be one of the models)")
     p.add_argument(
@@ -331,6 +378,10 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        if args.sweep:
+            return sweep_evaluation(args)
+        if not args.models:
+            raise ValueError("pass model zips to evaluate, or --sweep DIR")
         from sb3_macd.visualize import FIGURE_SUFFIXES, VIDEO_SUFFIXES, check_output, read_evaluations
 
         paths = list(args.models)
@@ -404,6 +455,28 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         if args.plot:
             learning_curves_plot(curves, args.plot)
             print(f"wrote {args.plot}")
+    return 0
+
+
+def sweep_evaluation(args: argparse.Namespace) -> int:
+    """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves."""
+    from sb3_macd import experiments
+    from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
+
+    if args.models:
+        raise ValueError("--sweep evaluates the sweep's own models: pass no model zips with it")
+    experiments.read_cells(args.sweep)  # not a sweep folder: fail before any work
+    if args.plot:
+        check_output(args.plot, FIGURE_SUFFIXES, "--plot")
+    if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
+        raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
+    table = experiments.sweep_tables(args.sweep, args.episodes, args.seed, args.format)
+    print(table)
+    if args.out:
+        pathlib.Path(args.out).write_text(table + "\n")
+    if args.plot:
+        experiments.sweep_curves_plot(args.sweep, args.plot)
+        print(f"wrote {args.plot}")
     return 0
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -161,7 +162,9 @@ def welch_mark(sample: np.ndarray, baseline: np.ndarray, higher_is_better: bool,
     if sample.std() == 0 and baseline.std() == 0:  # constant but different: the difference is certain
         p_value = 0.0
     else:
-        p_value = stats.ttest_ind(sample, baseline, equal_var=False).pvalue
+        with warnings.catch_warnings():  # nearly constant samples: scipy warns, the p-value is still right
+            warnings.simplefilter("ignore", RuntimeWarning)
+            p_value = stats.ttest_ind(sample, baseline, equal_var=False).pvalue
     if not p_value < alpha:
         return "="
     better = sample.mean() > baseline.mean()

@@ -98,6 +98,21 @@ def check_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overw
         )
 
 
+def lock_run_dir(run_dir: pathlib.Path) -> Any:
+    """Hold ``run_dir/.lock`` (an exclusive ``flock``, released when the process ends, even by kill -9); a second
+    process training into the same folder gets a ``ValueError`` instead of mixing its files with this one's."""
+    import fcntl
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    handle = open(run_dir / ".lock", "a")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise ValueError(f"another process is training in {run_dir}: wait for it, or stop it first") from None
+    return handle
+
+
 def claim_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overwrite: bool) -> dict[str, Any]:
     """Make ``run_dir`` this run's: empty it when overwriting, clean stale temporary files, write ``run.json``."""
     import shutil
@@ -186,6 +201,11 @@ class StopRequest:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[StopRequest]:
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():  # e.g. a Ray Tune trial: Tune stops it
+            yield self
+            return
         previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
         for s in previous:
             signal.signal(s, self._handle)

@@ -256,8 +256,10 @@ class TrainingMonitor(BaseCallback):
         stop: Any = None,
         segments: Any = None,
         stage: int = 0,
+        on_evaluation: Any = None,
     ) -> None:
         super().__init__()
+        self.on_evaluation = on_evaluation
         self.stop = stop
         self.segments = segments
         self.stage = stage
@@ -346,6 +348,8 @@ class TrainingMonitor(BaseCallback):
             self.best = {"key": list(key), **summary}
             atomic_save(self.model, self.run_dir / "best_model.zip", self.run_state())
             (self.run_dir / "best_model.json").write_text(json.dumps(self.best, indent=1))
+        if self.on_evaluation is not None:
+            self.on_evaluation(summary)
         if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
             self.reached_threshold = True
             return False
@@ -434,6 +438,7 @@ def train(
     verbose: int = 0,
     trusted: bool = False,
     overwrite: bool = False,
+    on_evaluation: Any = None,
 ) -> pathlib.Path:
     """Train as ``config`` says into ``run_dir``; return the path of the final model.
 
@@ -449,6 +454,7 @@ def train(
     :param verbose: SB3 verbosity
     :param trusted: load ``resume`` / ``init_from`` with SB3's unpickling (files you trust only)
     :param overwrite: replace a run already in ``run_dir`` (otherwise that is a ``ValueError``)
+    :param on_evaluation: called with each evaluation's summary (timesteps, success, steps, reward, team_size)
     """
     import torch as th
 
@@ -506,54 +512,65 @@ def train(
         if init_from is not None:
             warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
 
-    runs.claim_run_dir(run_dir, resume, overwrite)
-    runs.atomic_write(run_dir / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
-    if resume is not None:
-        runs.truncate_evaluations(run_dir, model.num_timesteps)
-    segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run_state.get("wall_time_min", 0.0)))
-    stop = runs.StopRequest()
-    with stop.installed():
-        for index in range(stage, len(sizes)):
-            if index > stage:
-                previous = model.get_vec_normalize_env()
-                model.set_env(stage_env(index, previous.ret_rms if previous is not None else None))
-            kwargs = stage_kwargs(config, sizes[index])
-            model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
-            remaining = int(config["total_timesteps"]) - model.num_timesteps
-            if remaining <= 0:
-                break
-            last_stage = index == len(sizes) - 1
-            monitor = TrainingMonitor(
-                run_dir,
-                config,
-                kwargs,
-                stop_at_success=None if last_stage else config["curriculum_threshold"],
-                progress=progress,
-                stop=stop,
-                segments=segments,
-                stage=index,
-            )
-            model.learn(remaining, callback=monitor, reset_num_timesteps=False, tb_log_name="run")
-            segments.update(model.num_timesteps)
-            if stop:
-                path = atomic_save(
-                    model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip", monitor.run_state()
+    lock = runs.lock_run_dir(run_dir)  # one process per run folder: a second one is refused here
+    try:
+        runs.claim_run_dir(run_dir, resume, overwrite)
+        runs.atomic_write(run_dir / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+        if resume is not None:
+            runs.truncate_evaluations(run_dir, model.num_timesteps)
+        segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run_state.get("wall_time_min", 0.0)))
+        stop = runs.StopRequest()
+        with stop.installed():
+            for index in range(stage, len(sizes)):
+                if index > stage:
+                    previous = model.get_vec_normalize_env()
+                    model.set_env(stage_env(index, previous.ret_rms if previous is not None else None))
+                kwargs = stage_kwargs(config, sizes[index])
+                model.scenario_config = {
+                    "env": config["env"],
+                    "env_kwargs": kwargs,
+                    "method": config["method"],
+                    "stage": index,
+                }
+                remaining = int(config["total_timesteps"]) - model.num_timesteps
+                if remaining <= 0:
+                    break
+                last_stage = index == len(sizes) - 1
+                monitor = TrainingMonitor(
+                    run_dir,
+                    config,
+                    kwargs,
+                    stop_at_success=None if last_stage else config["curriculum_threshold"],
+                    progress=progress,
+                    stop=stop,
+                    segments=segments,
+                    stage=index,
+                    on_evaluation=on_evaluation,
                 )
+                model.learn(remaining, callback=monitor, reset_num_timesteps=False, tb_log_name="run")
                 segments.update(model.num_timesteps)
-                print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
-                raise TrainingInterrupted(path)
-            if not last_stage and not monitor.reached_threshold:
-                print(
-                    f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here"
-                )
-                break
-        assert model.scenario_config is not None
-        state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
-        final = atomic_save(model, run_dir / "model.zip", state)
-        segments.update(model.num_timesteps)
-        incomplete = sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1
-        finish_run(run_dir, config, model, incomplete=incomplete)
-    return final
+                if stop:
+                    path = atomic_save(
+                        model, run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip", monitor.run_state()
+                    )
+                    segments.update(model.num_timesteps)
+                    print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
+                    raise TrainingInterrupted(path)
+                if not last_stage and not monitor.reached_threshold:
+                    print(
+                        f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; "
+                        "curriculum stops here"
+                    )
+                    break
+            assert model.scenario_config is not None
+            state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
+            final = atomic_save(model, run_dir / "model.zip", state)
+            segments.update(model.num_timesteps)
+            incomplete = sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1
+            finish_run(run_dir, config, model, incomplete=incomplete)
+        return final
+    finally:
+        lock.close()
 
 
 def finish_run(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool) -> None:
@@ -665,3 +682,37 @@ class TrainingInterrupted(Exception):
     def __init__(self, checkpoint: pathlib.Path) -> None:
         super().__init__(f"training interrupted; checkpoint at {checkpoint}")
         self.checkpoint = checkpoint
+
+
+def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
+    """What the checkpoint rule chooses among: ``best_model.zip``, the last four checkpoints, ``model.zip``."""
+    from sb3_macd.runs import read_run_state
+
+    checkpoints = sorted(run_dir.glob("checkpoints/ckpt_*.zip"), key=lambda p: read_run_state(p)["timesteps"])
+    found = [run_dir / "best_model.zip", *checkpoints[-4:], run_dir / "model.zip"]
+    return [p for p in found if p.is_file()]
+
+
+def choose_model(run_dir: str | os.PathLike, episodes: int = 300) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The checkpoint rule, the same for every method: among :func:`model_candidates`, the highest success on
+    ``episodes`` validation episodes (seeds ``VALIDATION_SEED + k``, apart from training and from the tables'
+    evaluation seeds), then the fewest steps. Returns the chosen candidate's scores and everyone's."""
+    run_dir = pathlib.Path(run_dir)
+    scores = []
+    for path in model_candidates(run_dir):
+        scenario = load_scenario_config(path)
+        env = make_vec_env(scenario["env"], 1, **scenario["env_kwargs"])
+        model = MACDPPO.load(path, env=env, device="cpu")
+        s = run_episodes(model, scenario["env"], scenario["env_kwargs"], episodes, seed=VALIDATION_SEED).summary()
+        scores.append(
+            {
+                "file": str(path.relative_to(run_dir)),
+                "timesteps": int(model.num_timesteps),
+                "success": s["success_mean"] / 100,
+                "steps": round(s["steps_mean"], 3),
+                "kept_fraction": round(s["kept_fraction"], 3),
+            }
+        )
+    if not scores:
+        raise ValueError(f"{run_dir} holds no model to choose from")
+    return max(scores, key=lambda r: (r["success"], -r["steps"])), scores

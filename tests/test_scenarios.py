@@ -111,6 +111,33 @@ def test_preys_flee_visible_predators_and_stay_in_arena():
     assert s.prey_actions()[0, 0] != 2  # the border pushes back harder than the predator pushes out
 
 
+def test_the_evading_prey_runs_for_the_gap_between_predators():
+    s = PredatorPrey(n_predators=2, n_preys=1, n_obstacles=0, prey_noise=0.0, prey_policy="evade")
+    s.reset()
+    place(s, [[0.3, 0.0], [0.0, 0.3], [0.0, 0.0]])  # hunters on +x and +y
+    assert s.prey_actions()[0, 0] in (1, 3)  # -x or -y, both away from the nearest hunter
+    place(s, [[0.3, 0.2], [0.3, -0.2], [0.0, 0.0]])  # hunters ahead-left and ahead-right of +x
+    assert s.prey_actions()[0, 0] == 1  # -x: straight back, away from both
+    place(s, [[-0.25, 0.0], [0.25, 0.0], [0.0, 0.0]])  # hunters on both sides along x: escape along y
+    assert s.prey_actions()[0, 0] in (3, 4)
+    place(s, [[0.0, 0.0], [0.3, 0.0], [0.75, 0.0]])  # cornered against the +x border: not out of the arena
+    assert s.prey_actions()[0, 0] != 2
+
+
+def test_the_evading_prey_is_harder_to_catch_than_the_fleeing_one():
+    steps = {}
+    for policy in ("flee", "evade"):
+        s = make_scenario("predator_prey", n_envs=64, seed=0, n_predators=3, n_preys=1, prey_policy=policy, max_steps=60)
+        s.reset()
+        caught = np.zeros(64, dtype=bool)
+        for _ in range(60):  # a chasing heuristic: every predator moves straight at the prey
+            delta = s.world.pos[:, 3:4] - s.world.pos[:, :3]
+            actions = np.where(np.abs(delta[..., 0]) > np.abs(delta[..., 1]), 1 + (delta[..., 0] > 0), 3 + (delta[..., 1] > 0))
+            caught |= s.step(actions).terminated
+        steps[policy] = caught.mean()
+    assert steps["evade"] < steps["flee"]
+
+
 def test_equal_seeds_equal_trajectories_and_env_b_uses_seed_plus_b():
     def rollout(n_envs, seed):
         s = make_scenario("predator_prey", n_envs=n_envs, seed=seed, n_predators=3, n_preys=2)
@@ -135,6 +162,7 @@ def test_equal_seeds_equal_trajectories_and_env_b_uses_seed_plus_b():
         (lambda: make_scenario("navigation", n_predators=3), "takes no argument"),
         (lambda: make_scenario("predator_prey", n_preys=0), "n_preys must be >= 1"),
         (lambda: make_scenario("navigation", comm_range=-1.0), "comm_range must be > 0"),
+        (lambda: make_scenario("predator_prey", prey_policy="hide"), "prey_policy must be 'flee' or 'evade'"),
     ],
 )
 def test_bad_scenario_arguments_raise_value_error(call, message):

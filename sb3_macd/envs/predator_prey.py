@@ -17,9 +17,14 @@ class PredatorPrey(Scenario):
     ``-shaping * distance to the nearest remaining prey`` per step (0 disables it). Success: all preys
     captured; the episode then terminates.
 
-    Preys see everything: each flees the predators (inverse-distance weighted), is pushed back from the
-    arena's border and takes the discrete move best aligned with that; with probability ``prey_noise``
-    it moves at random instead (seeded per env).
+    Preys see everything (the detection range does not limit them), and flee. ``prey_policy="flee"`` (the
+    default, the tables' prey): away from the predators, each weighted by its inverse squared distance, pushed
+    back from the arena's border, taking the discrete move best aligned with that. ``prey_policy="evade"`` (a
+    harder prey): for each of its five moves it predicts where it will be ``evade_horizon`` steps ahead and
+    where the predators will be if they keep their velocities, and takes the move that leaves the nearest
+    predator farthest away, less a penalty for leaving the inner 80% of the arena; it runs for the gaps
+    between predators instead of away from their mass. Either way, with probability ``prey_noise`` a prey
+    moves at random instead (seeded per env).
 
     Observation of a predator (width ``4 + 5 * k_predators + 5 * k_preys + 3 * k_obstacles``): own velocity
     and position; nearest visible other predators and remaining preys (relative position, relative velocity,
@@ -45,6 +50,8 @@ class PredatorPrey(Scenario):
         capture_reward: float = 10.0,
         shaping: float = 0.1,
         prey_noise: float = 0.1,
+        prey_policy: str = "flee",
+        evade_horizon: int = 3,
         seed: int | None = None,
     ) -> None:
         for key, value in (("n_predators", n_predators), ("n_preys", n_preys)):
@@ -54,6 +61,11 @@ class PredatorPrey(Scenario):
             raise ValueError("n_obstacles and the k_* slot counts must be >= 0")
         if not 0.0 <= prey_noise <= 1.0:
             raise ValueError(f"prey_noise is a probability, got {prey_noise}")
+        if prey_policy not in ("flee", "evade"):
+            raise ValueError(f"prey_policy must be 'flee' or 'evade', got {prey_policy!r}")
+        if int(evade_horizon) < 1:
+            raise ValueError(f"evade_horizon must be >= 1 step, got {evade_horizon}")
+        self.prey_policy, self.evade_horizon = prey_policy, int(evade_horizon)
         self.n_agents = self.n_predators = int(n_predators)
         self.n_preys = int(n_preys)
         self.n_obstacles = int(n_obstacles)
@@ -90,6 +102,27 @@ class PredatorPrey(Scenario):
 
     def prey_actions(self) -> np.ndarray:
         """The scripted preys' discrete actions, shape ``(B, Q)``."""
+        actions = self._evade_actions() if self.prey_policy == "evade" else self._flee_actions()
+        draws = np.stack([rng.random(2 * self.n_preys) for rng in self.rngs])
+        explore = draws[:, : self.n_preys] < self.prey_noise
+        random_action = np.minimum((draws[:, self.n_preys :] * N_ACTIONS).astype(np.int64), N_ACTIONS - 1)
+        return np.where(explore, random_action, actions)
+
+    def _evade_actions(self) -> np.ndarray:
+        w, h, a = self.world, self.evade_horizon, self.arena_size
+        prey_pos, prey_vel = w.pos[:, self.prey_slice], w.vel[:, self.prey_slice]  # (B, Q, 2)
+        accel, top = w.accel[self.prey_slice], w.max_speed[self.prey_slice]
+        # the velocity each move gives (MPE's update), held for h steps
+        vel = prey_vel[:, :, None] * (1.0 - w.damping) + _ACTION_DIRECTIONS[None, None] * (accel[None, :, None, None] * w.dt)
+        speed = np.linalg.norm(vel, axis=-1, keepdims=True)
+        vel *= np.minimum(1.0, top[None, :, None, None] / np.maximum(speed, 1e-9))
+        ahead = prey_pos[:, :, None] + vel * (w.dt * h)  # (B, Q, 5, 2)
+        hunters = w.pos[:, : self.n_predators] + w.vel[:, : self.n_predators] * (w.dt * h)  # (B, P, 2)
+        gap = np.linalg.norm(ahead[:, :, :, None] - hunters[:, None, None], axis=-1).min(axis=-1)  # (B, Q, 5)
+        outside = np.clip(np.abs(ahead) - 0.8 * a, 0.0, None).sum(axis=-1)
+        return np.argmax(gap - 4.0 * outside, axis=-1)
+
+    def _flee_actions(self) -> np.ndarray:
         prey_pos = self.world.pos[:, self.prey_slice]
         delta, dist = self.offsets(None, slice(0, self.n_predators), self.prey_slice)  # predator -> prey
         inv_sq = 1.0 / np.maximum(dist, 1e-6) ** 2
@@ -98,11 +131,7 @@ class PredatorPrey(Scenario):
         a = self.arena_size
         border = np.clip((np.abs(prey_pos) - 0.7 * a) / (0.3 * a), 0.0, None)
         direction = away - 2.0 * np.sign(prey_pos) * border
-        actions = np.argmax(direction @ _ACTION_DIRECTIONS[1:].T, axis=-1) + 1
-        draws = np.stack([rng.random(2 * self.n_preys) for rng in self.rngs])
-        explore = draws[:, : self.n_preys] < self.prey_noise
-        random_action = np.minimum((draws[:, self.n_preys :] * N_ACTIONS).astype(np.int64), N_ACTIONS - 1)
-        return np.where(explore, random_action, actions)
+        return np.argmax(direction @ _ACTION_DIRECTIONS[1:].T, axis=-1) + 1
 
     def _scripted_control(self) -> np.ndarray:
         control = np.zeros_like(self.world.pos)

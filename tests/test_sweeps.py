@@ -1,0 +1,196 @@
+"""train.py --sweep / --tune and evaluate.py --sweep: specs, dependencies, resume after a kill, the tables."""
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from conftest import TINY_RUN
+
+from sb3_macd import experiments, runs
+from sb3_macd.cli import evaluate_main, train_main
+from sb3_macd.training import DEFAULTS, load_config, train
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "sb3_macd" / "sweeps" / "smoke.yaml"
+TINY_CELL = {k: v for k, v in TINY_RUN.items() if k not in ("env", "method", "total_timesteps", "torch_threads")}
+
+
+def write_spec(folder, **spec):
+    path = folder / "spec.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"cells": [{"name": "a", "colour": 1}]}, "unknown key 'colour'"),
+        ({"cells": [{"name": "a"}], "sedes": [0]}, "unknown key 'sedes'"),
+        ({"cells": [{"name": "a", "env": "tag"}]}, "unknown scenario 'tag'"),
+        ({"cells": [{"name": "a", "init_from": "b"}, {"name": "b", "init_from": "a"}]}, "cycle: a -> b -> a"),
+        ({"cells": [{"name": "a", "init_from": "nowhere"}]}, "init_from 'nowhere' names no cell"),
+        ({"cells": [{"name": "a", "team": "3v1"}]}, "team '3v1' is not a team size"),
+        ({"cells": [{"name": "a", "team": [3, 4]}]}, "needs {team} in its name"),
+        ({"cells": [{"name": "a"}], "methods": ["magic"]}, "unknown method 'magic'"),
+    ],
+)
+def test_a_bad_spec_is_a_one_line_error_before_anything_starts(tmp_path, capsys, spec, message):
+    path = write_spec(tmp_path, name="bad", **spec)
+    out = tmp_path / "sweep"
+    with pytest.raises(SystemExit) as exit_info:
+        train_main(["--sweep", str(path), "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert exit_info.value.code == 2
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_single_run_flags_do_not_combine_with_a_sweep(capsys):
+    with pytest.raises(SystemExit):
+        train_main(["--sweep", str(SMOKE), "--timesteps", "100"])
+    assert "--timesteps sets a single run" in capsys.readouterr().err
+
+
+def test_the_spec_expands_to_cells_in_dependency_order(tmp_path):
+    spec, cells = experiments.load_sweep(SMOKE, tmp_path)
+    ids = [c.id for c in cells]
+    assert len(cells) == 3 * 2 * 2 and len(set(ids)) == len(ids)
+    for cell in cells:
+        assert cell.run_dir == tmp_path / cell.id
+        if cell.depends_on:
+            assert ids.index(cell.depends_on) < ids.index(cell.id)
+    nav4 = next(c for c in cells if c.id == "nav4_transfer_s1")
+    assert nav4.depends_on == "nav3_transfer_s1" and nav4.config["env_kwargs"]["n_agents"] == 4
+    assert nav4.config["method"] == "transfer" and nav4.config["seed"] == 1 and nav4.table
+
+
+def test_a_stage_of_a_chain_is_not_a_table_row(tmp_path):
+    cells = [
+        {"name": "stage1", "team": 3},
+        {"name": "stage2", "team": 3, "init_from": "stage1"},
+        {"name": "n4", "team": 4, "init_from": "stage2"},
+    ]
+    _, expanded = experiments.load_sweep(write_spec(tmp_path, name="chain", methods=["macd"], cells=cells), tmp_path)
+    assert {c.name: c.table for c in expanded} == {"stage1": False, "stage2": True, "n4": True}
+
+
+def tiny_cell(tmp_path, timesteps):
+    spec = write_spec(tmp_path, name="one", methods=["macd"], cells=[{"name": "a", **TINY_CELL, "timesteps": timesteps}])
+    return experiments.load_sweep(spec, tmp_path / "sweep")[1][0]
+
+
+def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_not_retrained(tmp_path):
+    cell = tiny_cell(tmp_path, 256)
+    half = {**cell.config, "total_timesteps": 128}
+    train(half, cell.run_dir, progress=False)  # as if the sweep was killed at 128 steps
+    reports = []
+    experiments.run_cell(cell, pick_episodes=2, report=reports.append)
+    segments = json.loads((cell.run_dir / "training.json").read_text())["segments"]
+    assert [s["from_timesteps"] for s in segments] == [0, 128]  # continued, not from zero
+    assert reports[-1]["done"] and reports[-1]["timesteps"] == 256
+    lines = [json.loads(x)["timesteps"] for x in (cell.run_dir / "evaluations.jsonl").read_text().splitlines()]
+    assert lines == sorted(set(lines))  # no evaluation twice
+    done = (cell.run_dir / experiments.DONE_FILE).read_text()
+    experiments.run_cell(cell, pick_episodes=2)
+    assert (cell.run_dir / experiments.DONE_FILE).read_text() == done
+    assert len(json.loads((cell.run_dir / "training.json").read_text())["segments"]) == 2
+
+
+def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / experiments.FAILED_FILE).write_text(json.dumps({"error": "ValueError: boom"}))
+    with pytest.raises(RuntimeError, match="a, failed: ValueError: boom"):
+        experiments._wait_for(tmp_path / "a", poll=0.01)
+
+
+def test_a_second_process_cannot_train_into_a_folder_in_use(tmp_path):
+    config = {**DEFAULTS, **TINY_RUN}
+    held = runs.lock_run_dir(tmp_path / "run")
+    try:
+        with pytest.raises(ValueError, match="another process is training in"):
+            train(config, tmp_path / "run", progress=False)
+    finally:
+        held.close()
+
+
+def _sweep_command(out):
+    return [sys.executable, str(ROOT / "train.py"), "--sweep", str(SMOKE), "--workers", "2", "--out", str(out)]
+
+
+def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_path, capsys):
+    out = tmp_path / "smoke"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    driver = subprocess.Popen(_sweep_command(out), cwd=tmp_path, env=env, start_new_session=True,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 600
+    try:
+        while time.time() < deadline and not list(out.glob(f"*/{experiments.DONE_FILE}")):
+            time.sleep(0.2)
+    finally:
+        os.killpg(driver.pid, signal.SIGKILL)  # kill -9 of the driver and everything it started
+        driver.wait()
+    finished = {p.parent.name: p.read_text() for p in out.glob(f"*/{experiments.DONE_FILE}")}
+    assert finished, "no cell finished within 10 minutes"
+    assert len(finished) < 12
+    time.sleep(1)
+
+    again = subprocess.run(_sweep_command(out), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert "12 of 12 cells done" in again.stdout
+    for name, record in finished.items():  # not retrained
+        assert (out / name / experiments.DONE_FILE).read_text() == record
+        assert len(json.loads((out / name / "training.json").read_text())["segments"]) == 1
+    for run_dir in (p.parent for p in out.glob(f"*/{experiments.DONE_FILE}")):
+        lines = [json.loads(x)["timesteps"] for x in (run_dir / "evaluations.jsonl").read_text().splitlines()]
+        assert lines == sorted(set(lines)), run_dir
+        assert json.loads((run_dir / "training.json").read_text())["segments"][-1]["to_timesteps"] == 2048
+    nav4 = json.loads((out / "nav4_macd_s0" / experiments.DONE_FILE).read_text())
+    assert nav4["init_from"] == str((out / "nav3_macd_s0" / experiments.CHOSEN).resolve())
+
+    plot = tmp_path / "curves.png"
+    assert evaluate_main(["--sweep", str(out), "--episodes", "4", "--plot", str(plot)]) == 0
+    text = capsys.readouterr().out
+    assert "Table I: cooperative navigation" in text and "Table II: predator-prey" in text
+    assert "| 3 |" in text and "| 4 |" in text and "| 2v1 |" in text and "Several seeds" in text
+    assert plot.stat().st_size > 10_000
+    assert evaluate_main(["--sweep", str(out), "--episodes", "4", "--format", "json"]) == 0
+    tables = json.loads(capsys.readouterr().out)
+    row = tables["navigation"][0]
+    assert row["team"] == "3" and row["macd seeds"] == 2 and row["transfer seeds"] == 2
+    assert 0 <= row["macd success"] <= 100 and row["macd messages"] >= 0 and len(row["macd vs transfer"].split()) == 3
+
+
+def test_a_tiny_search_writes_a_config_train_py_reads(tmp_path):
+    space = {
+        "name": "tiny",
+        "cell": {"method": "macd", **TINY_CELL, "timesteps": 256},
+        "space": {"algo_kwargs.learning_rate": {"loguniform": [1.0e-4, 1.0e-3]}, "algo_kwargs.n_epochs": {"choice": [1, 2]}},
+        "asha": {"grace_period": 64, "reduction_factor": 2},
+    }
+    path = tmp_path / "space.yaml"
+    path.write_text(yaml.safe_dump(space))
+    command = [sys.executable, str(ROOT / "train.py"), "--tune", str(path), "--trials", "2", "--workers", "2",
+               "--out", str(tmp_path / "tune")]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    best = tmp_path / "tune" / "best_config.yaml"
+    config = load_config(best)
+    assert config["algo_kwargs"]["n_epochs"] in (1, 2) and 1e-4 <= config["algo_kwargs"]["learning_rate"] <= 1e-3
+    assert config["env_kwargs"]["n_agents"] == 3 and config["total_timesteps"] == 256
+    assert len(json.loads((tmp_path / "tune" / "trials.json").read_text())) == 2
+
+
+def test_a_bad_search_space_is_a_one_line_error(tmp_path, capsys):
+    path = tmp_path / "space.yaml"
+    path.write_text(yaml.safe_dump({"cell": {"team": 3}, "space": {"algo_kwargs.lr": {"normal": [0, 1]}}}))
+    with pytest.raises(SystemExit):
+        train_main(["--tune", str(path)])
+    err = capsys.readouterr().err.strip()
+    assert "space algo_kwargs.lr: expected one of" in err and len(err.splitlines()) == 1
