@@ -219,3 +219,23 @@ def test_every_shipped_config_loads_and_builds_its_model(path, tmp_path):
     model = build_model(config, env, tmp_path)
     assert model.policy.comm_mode == METHODS[config["method"]]
     assert model.n_steps == config["algo_kwargs"]["n_steps"]
+
+
+SHIPPED = sorted((CONFIG_DIR.parents[1] / "models").glob("*.zip"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_model_loads_acts_and_has_its_companion_files(path):
+    from sb3_macd import MACDPPO
+    from sb3_macd.training import load_scenario_config
+
+    for suffix in (".yaml", ".train.json", ".eval.json", ".evaluations.jsonl", ".best.json"):
+        assert path.with_suffix(suffix).is_file(), f"{path.stem}{suffix} is missing"
+    scenario = load_scenario_config(path)
+    assert scenario["env"] == load_config(path.with_suffix(".yaml"))["env"]
+    env = make_vec_env(scenario["env"], 2, seed=0, **scenario["env_kwargs"])
+    model = MACDPPO.load(path, env=env, device="cpu")
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (2, env.observation_space["obs"].shape[0])
+    record = json.loads(path.with_suffix(".eval.json").read_text())[0]
+    assert record["summary"]["episodes"] == 100
