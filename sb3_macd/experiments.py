@@ -428,6 +428,7 @@ def _start_ray(address: str | None, workers: int) -> int:
     os.environ.setdefault("RAY_CHDIR_TO_TRIAL_DIR", "0")  # trials keep the driver's working directory
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # the classic progress table with our columns
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    os.environ.setdefault("RAY_worker_niceness", "0")  # trials are the work: not Ray's default nice 15
     if address:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
         return 1
@@ -489,7 +490,10 @@ def run_sweep(
             trial_dirname_creator=lambda trial: trial.config["cell"]["id"],
         ),
         run_config=_tune_run_config(
-            f"sweep_{time.strftime('%Y%m%d_%H%M%S')}", root, ["timesteps", "success", "steps"], ["cell/id"]
+            f"sweep_{time.strftime('%Y%m%d_%H%M%S')}",
+            root,
+            ["timesteps", "success", "steps"],
+            {"cell/env": "scenario", "cell/team": "team", "cell/method": "method", "cell/seed": "seed"},
         ),
     )
     results = tuner.fit()
@@ -828,7 +832,8 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
         for (name, method), curves in lines.items():
             grid = np.unique(np.concatenate([t for t, _ in curves]))
             values = np.stack([np.interp(grid, t, s, right=np.nan) for t, s in curves])
-            (line,) = ax.plot(grid, np.nanmean(values, axis=0), label=f"{name} {method} ({len(curves)} seeds)")
+            mean = np.nanmean(values, axis=0)
+            (line,) = ax.plot(grid, mean, marker=".", label=f"{name} {method} ({len(curves)} seeds)")
             if len(curves) > 1:
                 ax.fill_between(grid, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.2)
         ax.set_title(TABLES[env])

@@ -1,0 +1,88 @@
+"""The best possible on navigation, beside Table I: a scripted controller with full information.
+
+    python benchmarks/oracle.py [--episodes 100] [--no-write]
+
+At the first step every team solves the optimal agent-landmark assignment (Hungarian, on distances) with full
+knowledge of every position; then each agent drives straight to its landmark: each step it takes the discrete
+move whose next velocity (MPE's update: v(1 - damping) + accel dt) is closest to ``(landmark - position) /
+(horizon dt)``, so it brakes on arrival. The horizon (steps to close the gap) is chosen on the validation seeds
+(500,000 + k) among 1..5 at each N, then the controller runs on the evaluation seeds (1,000,000 + k) that the
+tables use, with the same episodes as ``evaluate.py`` (env k of a batch on seed + k). Collisions between agents
+are the environment's. Writes the "Navigation: the full-information limit" section of benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from results_md import benchmark_parser, machine, update_section
+from scipy.optimize import linear_sum_assignment
+
+from sb3_macd.envs import make_scenario
+from sb3_macd.envs.world import _ACTION_DIRECTIONS
+from sb3_macd.evaluation import EVAL_SEED
+from sb3_macd.training import VALIDATION_SEED
+
+TEAMS = (6, 15, 20, 29)
+#: paper Table I (success %, steps): MACD-RL, TRANSFER
+PAPER = {6: ((100, 14.17), (99, 16.2)), 15: ((99, 15.13), (98, 17.18)), 20: ((99, 17.05), (96, 20.11)),
+         29: ((98, 20.06), (93, 25.2))}  # fmt: skip
+
+
+def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, float]:
+    """Success (%), steps and reward (the tables' definitions) of the controller over ``episodes`` episodes."""
+    s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
+    s.reset()
+    w, n = s.world, n_agents
+    _, cost = s.offsets(None, slice(0, n), slice(n, 2 * n))
+    targets = np.stack([linear_sum_assignment(c)[1] for c in cost])  # (B, N): landmark of each agent
+    finished: dict[int, dict] = {}
+    while len(finished) < episodes:
+        goal = np.take_along_axis(w.pos[:, n:], targets[..., None], axis=1)  # (B, N, 2)
+        wanted = (goal - w.pos[:, :n]) / (horizon * w.dt)
+        after = w.vel[:, :n, None] * (1.0 - w.damping) + _ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
+        actions = np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1)
+        result = s.step(actions)
+        for b in np.flatnonzero(result.terminated | result.truncated):
+            finished.setdefault(int(b), result.infos[b])
+    infos = [finished[b] for b in range(episodes)]
+    return {
+        "success": 100.0 * np.mean([i["success"] for i in infos]),
+        "steps": float(np.mean([i["steps"] for i in infos])),
+        "steps_std": float(np.std([i["steps"] for i in infos])),
+        "reward": float(np.mean([i["mean_reward"] for i in infos])),
+    }
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--episodes", type=int, default=100)
+    args = parser.parse_args()
+    lines = [
+        "## Navigation: the full-information limit (`benchmarks/oracle.py`)",
+        "",
+        "A scripted controller that sees everything: the optimal assignment (Hungarian) at the first step, then "
+        "straight to the landmark, braking on arrival (the horizon chosen on 300 validation episodes at each N). "
+        f"{args.episodes} episodes on the evaluation seeds, the episodes `evaluate.py` runs; {machine()}. "
+        "The paper's rows for comparison (its environment, not ours).",
+        "",
+        "| N | horizon | success % | steps | steps std | reward | paper MACD-RL success % / steps "
+        "| paper TRANSFER success % / steps |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for n in TEAMS:
+        horizon = min(range(1, 6), key=lambda h: (-(r := run(n, 300, VALIDATION_SEED, h))["success"], r["steps"]))
+        r = run(n, args.episodes, EVAL_SEED, horizon)
+        (pm, ps), (tm, ts) = PAPER[n]
+        lines.append(
+            f"| {n} | {horizon} | {r['success']:.0f} | {r['steps']:.2f} | {r['steps_std']:.2f} | {r['reward']:.3f} "
+            f"| {pm} / {ps} | {tm} / {ts} |"
+        )
+        print(lines[-1])
+    body = "\n".join(lines)
+    if not args.no_write:
+        update_section("oracle", body)
+    print(body)
+
+
+if __name__ == "__main__":
+    main()
