@@ -1,6 +1,6 @@
 """Paper Table II on our predator-prey: the shipped models (default fleeing prey) and the harder evading prey.
 
-    python benchmarks/table2.py [--episodes 100] [--no-write]
+    python benchmarks/table2.py [--episodes 100] [--no-write] [--collect runs/sweeps/prey_evade]
 
 Evaluates ``models/predator_prey_<team>_<method>.zip`` (trained against ``prey_policy="flee"``, the default) and
 ``benchmarks/prey/predator_prey_<team>_evade_<method>.zip`` (the same models fine-tuned against
@@ -9,12 +9,15 @@ seeds, acting deterministically, each on the prey it was trained against; the sh
 against the evading prey. Writes the "Table II" section of benchmarks/RESULTS.md: per team, success, steps
 (until every prey is captured, or the 100-step limit), reward and messages per agent per step for MACD-RL and
 TRANSFER, Welch marks against TRANSFER, the paper's steps, and the wall-clock that trained each model.
+``--collect DIR`` first copies the chosen models of a finished ``prey_evade`` sweep into benchmarks/prey/ (with
+their config, ``sweep_cell.json`` as ``.best.json`` and a ``.train.json`` that adds the shipped model's time).
 """
 
 from __future__ import annotations
 
 import json
 import pathlib
+import shutil
 
 from results_md import benchmark_parser, machine, update_section
 
@@ -59,10 +62,39 @@ def table(files: dict[tuple[str, str], pathlib.Path], episodes: int, prey: str |
     return "\n".join(lines)
 
 
+def collect(sweep: pathlib.Path) -> None:
+    """Copy the evade sweep's chosen models (and their records) to benchmarks/prey/."""
+    out = ROOT / "benchmarks" / "prey"
+    out.mkdir(exist_ok=True)
+    for cell in json.loads((sweep / "cells.json").read_text()):
+        run = pathlib.Path(cell["run_dir"])
+        done = json.loads((run / "sweep_cell.json").read_text())
+        name = out / f"predator_prey_{cell['team']}_evade_{cell['method']}"
+        shutil.copy(run / "chosen_model.zip", name.with_suffix(".zip"))
+        shutil.copy(run / "config.yaml", name.with_suffix(".yaml"))
+        name.with_suffix(".best.json").write_text(json.dumps(done, indent=1))
+        source = pathlib.Path(done["init_from"])
+        shipped = json.loads((source if source.is_absolute() else ROOT / source).with_suffix(".train.json").read_text())
+        own = json.loads((run / "training.json").read_text())
+        record = {
+            "timesteps": int(shipped["timesteps"]) + int(done["chosen"]["timesteps"]),
+            "wall_time_min": round(float(shipped["wall_time_min"]) + float(own["wall_time_min"]), 2),
+            "machine": own["machine"],
+            "stages": [
+                shipped,
+                {"run": str(run), "timesteps": done["chosen"]["timesteps"], "wall_time_min": own["wall_time_min"]},
+            ],
+        }
+        name.with_suffix(".train.json").write_text(json.dumps(record, indent=1))
+
+
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--collect", type=pathlib.Path, help="a finished prey_evade sweep folder to copy models from")
     args = parser.parse_args()
+    if args.collect:
+        collect(args.collect)
     shipped = {(t, m): ROOT / "models" / f"predator_prey_{t}_{m}.zip" for t in TEAMS for m in ("macd", "transfer")}
     evade = {
         (t, m): ROOT / "benchmarks" / "prey" / f"predator_prey_{t}_evade_{m}.zip" for t in TEAMS for m in ("macd", "transfer")

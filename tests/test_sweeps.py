@@ -194,3 +194,31 @@ def test_a_bad_search_space_is_a_one_line_error(tmp_path, capsys):
         train_main(["--tune", str(path)])
     err = capsys.readouterr().err.strip()
     assert "space algo_kwargs.lr: expected one of" in err and len(err.splitlines()) == 1
+
+
+def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ray = pathlib.Path(sys.executable).with_name("ray")
+    head = subprocess.Popen([str(ray), "start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
+                             "--block"], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        spec = write_spec(
+            tmp_path, name="one", methods=["macd"], pick_episodes=2, cells=[{"name": "a", **TINY_CELL, "timesteps": 128}]
+        )
+        command = [sys.executable, str(ROOT / "train.py"), "--sweep", str(spec), "--address", f"127.0.0.1:{port}",
+                   "--out", str(tmp_path / "sweep")]  # fmt: skip
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        for _ in range(60):  # the head needs a few seconds to accept drivers
+            done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+            if done.returncode == 0 or "1 of 1 cells done" in done.stdout:
+                break
+            time.sleep(2)
+        assert "1 of 1 cells done" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
+        assert (tmp_path / "sweep" / "a_macd_s0" / experiments.DONE_FILE).is_file()
+    finally:
+        os.killpg(head.pid, signal.SIGKILL)
+        head.wait()
