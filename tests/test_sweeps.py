@@ -203,8 +203,8 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     ray = pathlib.Path(sys.executable).with_name("ray")
-    head = subprocess.Popen([str(ray), "start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false",
-                             "--block"], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    start = [str(ray), "start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false", "--block"]
+    head = subprocess.Popen(start, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         spec = write_spec(
             tmp_path, name="one", methods=["macd"], pick_episodes=2, cells=[{"name": "a", **TINY_CELL, "timesteps": 128}]
