@@ -433,7 +433,8 @@ def _start_ray(address: str | None, workers: int) -> int:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
         return 1
     cores = os.cpu_count() or 1
-    ray.init(num_cpus=cores, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    # "local": a new embedded instance, even when `ray start` left a cluster address behind on this machine
+    ray.init(address="local", num_cpus=cores, include_dashboard=False, log_to_driver=False, configure_logging=False)
     return max(1, cores // workers)
 
 
@@ -493,7 +494,7 @@ def run_sweep(
             f"sweep_{time.strftime('%Y%m%d_%H%M%S')}",
             root,
             ["timesteps", "success", "steps"],
-            {"cell/env": "scenario", "cell/team": "team", "cell/method": "method", "cell/seed": "seed"},
+            {"cell/config/env": "scenario", "cell/team": "team", "cell/method": "method", "cell/seed": "seed"},
         ),
     )
     results = tuner.fit()

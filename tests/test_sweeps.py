@@ -222,3 +222,8 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
     finally:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait()
+    # the dead cluster's address stays behind (/tmp/ray/ray_current_cluster): a local sweep must not try to join it
+    local = [c for c in command if c not in ("--address", f"127.0.0.1:{port}")]
+    local[local.index("--out") + 1] = str(tmp_path / "local")
+    done = subprocess.run(local, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert "1 of 1 cells done" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
