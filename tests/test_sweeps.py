@@ -131,6 +131,7 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
     deadline = time.time() + 600
     try:
         while time.time() < deadline and not list(out.glob(f"*/{experiments.DONE_FILE}")):
+            assert driver.poll() is None, "the sweep driver exited before any cell finished"
             time.sleep(0.2)
     finally:
         os.killpg(driver.pid, signal.SIGKILL)  # kill -9 of the driver and everything it started
