@@ -36,7 +36,7 @@ import os
 import pathlib
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import yaml
@@ -72,7 +72,6 @@ class Cell:
     depends_on: str | None = None  # the id of the cell this one warm-starts from
     init_file: str | None = None  # or a model file it warm-starts from
     table: bool = True
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "method": self.method, "seed": self.seed, "team": self.team,
