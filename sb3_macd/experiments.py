@@ -807,8 +807,8 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
 
 
 def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
-    """Evaluation success against timesteps: one line per cell and method (mean over seeds), seeds shaded
-    (min to max), one panel per scenario."""
+    """Evaluation success (top) and episode steps (bottom) against timesteps, one column per scenario: one line
+    per cell and method (mean over seeds), seeds shaded (min to max)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -820,29 +820,35 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     path = check_output(path, FIGURE_SUFFIXES, "--plot")
     cells = read_cells(root)
     envs = [env for env in TABLES if any(c["env"] == env for c in cells)]
-    fig, axes = plt.subplots(1, len(envs), figsize=(6 * len(envs), 4.2), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        lines: dict[tuple[str, str], list[tuple[np.ndarray, np.ndarray]]] = {}
+    fig, axes = plt.subplots(2, len(envs), figsize=(max(8, 6.5 * len(envs)), 7.5), squeeze=False, sharex="col")
+    for column, env in enumerate(envs):
+        lines: dict[tuple[str, str], list[dict[str, np.ndarray]]] = {}
         for cell in (c for c in cells if c["env"] == env):
             log = pathlib.Path(cell["run_dir"]) / "evaluations.jsonl"
             rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.is_file() else []
             if rows:
-                curve = (np.array([r["timesteps"] for r in rows]), np.array([100 * r["success"] for r in rows]))
+                curve = {k: np.array([r[k] for r in rows], dtype=float) for k in ("timesteps", "success", "steps")}
+                curve["success"] *= 100
                 lines.setdefault((cell["name"], cell["method"]), []).append(curve)
-        for (name, method), curves in lines.items():
-            grid = np.unique(np.concatenate([t for t, _ in curves]))
-            values = np.stack([np.interp(grid, t, s, right=np.nan) for t, s in curves])
-            mean = np.nanmean(values, axis=0)
-            (line,) = ax.plot(grid, mean, marker=".", label=f"{name} {method} ({len(curves)} seeds)")
-            if len(curves) > 1:
-                ax.fill_between(grid, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.2)
-        ax.set_title(TABLES[env])
-        ax.set_xlabel("timesteps")
-        ax.set_ylabel("evaluation success (%), validation seeds")
-        ax.set_ylim(-2, 102)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"sweep {pathlib.Path(root).name}: evaluation during training (line: mean over seeds; band: min-max)")
+        for row, (metric, label) in enumerate((("success", "evaluation success (%)"), ("steps", "evaluation steps"))):
+            ax = axes[row, column]
+            for (name, method), curves in lines.items():
+                grid = np.unique(np.concatenate([c["timesteps"] for c in curves]))
+                values = np.stack([np.interp(grid, c["timesteps"], c[metric], right=np.nan) for c in curves])
+                seeds = f"{len(curves)} seed{'s' if len(curves) > 1 else ''}"
+                (line,) = ax.plot(grid, np.nanmean(values, axis=0), marker=".", label=f"{name} {method} ({seeds})")
+                if len(curves) > 1:
+                    low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+                    ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+            ax.set_ylabel(f"{label}, validation seeds")
+            ax.grid(alpha=0.3)
+            if metric == "success":
+                ax.set_title(TABLES[env])
+                ax.set_ylim(-2, 102)
+                ax.legend(fontsize=7)
+            else:
+                ax.set_xlabel("timesteps")
+    fig.suptitle(f"sweep {pathlib.Path(root).name}: evaluation during training (mean over seeds; band: min to max)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
