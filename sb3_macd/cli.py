@@ -111,12 +111,15 @@ def grid_main(args: argparse.Namespace) -> int:
         spec, cells = experiments.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
         print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({args.workers} at a time)")
         status = experiments.run_sweep(args.sweep, args.out, args.workers, args.address, args.threads)
-        failed = {k: v for k, v in status.items() if v != "done"}
-        print(f"{len(status) - len(failed)} of {len(status)} cells done")
+        failed = {k: v for k, v in status.items() if v not in ("done", "not finished")}
+        unfinished = [k for k, v in status.items() if v == "not finished"]
+        print(f"{list(status.values()).count('done')} of {len(status)} cells done")
         for cell_id, error in failed.items():
             print(f"failed: {cell_id}: {error}")
+        if unfinished:
+            print(f"not finished: {' '.join(unfinished)}; resume with the same command")
         print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
-        return 1 if failed else 0
+        return 1 if failed or unfinished else 0
     experiments.load_search(args.tune)
     best = experiments.run_search(args.tune, args.trials, args.out, args.workers, args.address, args.threads)
     print(f"best config: {best}\ntrain it with: python train.py --config {best}")

@@ -459,7 +459,7 @@ def run_sweep(
     address: str | None = None,
     threads: int | None = None,
 ) -> dict[str, str]:
-    """Run (or resume) every cell of a sweep as Ray Tune trials; return ``{cell id: "done" | error}``."""
+    """Run (or resume) every cell of a sweep as Ray Tune trials; return ``{cell id: "done" | "not finished" | error}``."""
     spec, cells = load_sweep(spec_path, root)
     root = cells[0].run_dir.parent
     if workers < 1:
@@ -497,11 +497,9 @@ def run_sweep(
         ),
     )
     results = tuner.fit()
-    status = {}
-    for result in results:
-        cell_id = result.config["cell"]["id"]
-        status[cell_id] = "done" if result.error is None else str(result.error).strip().splitlines()[-1]
-    return status
+    errors = {r.config["cell"]["id"]: str(r.error).strip().splitlines()[-1] for r in results if r.error is not None}
+    # the run folders say what is finished (an interrupted trial ends without an error, but is not done)
+    return {cell.id: "done" if finished_record(cell) is not None else errors.get(cell.id, "not finished") for cell in cells}
 
 
 # -- hyperparameter search --------------------------------------------------------------------------
