@@ -21,11 +21,9 @@ import shutil
 
 from results_md import benchmark_parser, machine, update_section
 
-from sb3_macd import MACDPPO
-from sb3_macd.envs.vec import make_vec_env
-from sb3_macd.evaluation import EVAL_SEED, run_episodes
+from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.experiments import paper_tables
-from sb3_macd.training import load_scenario_config
+from sb3_macd.training import evaluate_saved_model
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TEAMS = ("3v1", "5v2", "7v2", "7v4")
@@ -34,10 +32,8 @@ PAPER_STEPS = {"3v1": (20.2, 22.17), "5v2": (31.12, 34.25), "7v2": (35.26, 40.13
 
 
 def evaluate(path: pathlib.Path, episodes: int, prey: str | None = None):
-    scenario = load_scenario_config(path)
-    kwargs = {**scenario["env_kwargs"], **({"prey_policy": prey} if prey else {})}
-    model = MACDPPO.load(path, env=make_vec_env(scenario["env"], 1, **kwargs), device="cpu")
-    return run_episodes(model, scenario["env"], kwargs, episodes, seed=EVAL_SEED, name=path.stem)
+    overrides = {"prey_policy": prey} if prey else {}
+    return evaluate_saved_model(path, episodes, EVAL_SEED, name=path.stem, **overrides)[0]
 
 
 def minutes(path: pathlib.Path) -> str:

@@ -120,7 +120,6 @@ def grid_main(args: argparse.Namespace) -> int:
             print(f"not finished: {' '.join(unfinished)}; resume with the same command")
         print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
         return 1 if failed or unfinished else 0
-    experiments.load_search(args.tune)
     best = experiments.run_search(args.tune, args.trials, args.out, args.workers, args.address, args.threads)
     print(f"best config: {best}\ntrain it with: python train.py --config {best}")
     return 0
@@ -381,24 +380,25 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        from sb3_macd.visualize import FIGURE_SUFFIXES, VIDEO_SUFFIXES, check_output, read_evaluations
+
+        # Outputs are checked before the evaluation runs, so a typo costs nothing.
+        if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
+            raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
+        if args.plot:
+            check_output(args.plot, FIGURE_SUFFIXES, "--plot")
         if args.sweep:
             return sweep_evaluation(args)
         if not args.models:
             raise ValueError("pass model zips to evaluate, or --sweep DIR")
-        from sb3_macd.visualize import FIGURE_SUFFIXES, VIDEO_SUFFIXES, check_output, read_evaluations
-
         paths = list(args.models)
         if args.baseline and args.baseline not in paths:
             paths.append(args.baseline)
-        # Outputs are checked before the evaluation runs, so a typo costs nothing.
-        if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
-            raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
         if args.render:
             check_output(args.render, VIDEO_SUFFIXES, "--render")
         if args.attention:
             check_output(args.attention, FIGURE_SUFFIXES, "--attention")
         if args.plot:
-            check_output(args.plot, FIGURE_SUFFIXES, "--plot")
             curves = {model_label(path): read_evaluations(path) for path in args.models}
         results, loaded = {}, {}
         for path in paths:
@@ -462,17 +462,13 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 
 
 def sweep_evaluation(args: argparse.Namespace) -> int:
-    """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves."""
+    """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves
+    (``--out`` and ``--plot`` are checked by :func:`evaluate_main`)."""
     from sb3_macd import experiments
-    from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
     if args.models:
         raise ValueError("--sweep evaluates the sweep's own models: pass no model zips with it")
     experiments.read_cells(args.sweep)  # not a sweep folder: fail before any work
-    if args.plot:
-        check_output(args.plot, FIGURE_SUFFIXES, "--plot")
-    if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
-        raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
     table = experiments.sweep_tables(args.sweep, args.episodes, args.seed, args.format)
     print(table)
     if args.out:

@@ -420,8 +420,10 @@ def _sweep_trainable(params: dict[str, Any]) -> None:
 # -- the driver -------------------------------------------------------------------------------------
 
 
-def _start_ray(address: str | None, workers: int) -> int:
-    """Embedded local Ray with the machine's cores (or join ``address``); the CPUs each trial asks for."""
+def _start_ray(address: str | None, workers: int, threads: int | None) -> tuple[int, float]:
+    """Embedded local Ray with the machine's cores (or join ``address``). Returns each trial's torch threads
+    (``threads``, else the cores split between the workers; 1 on a cluster) and the Ray CPUs it asks for (a
+    local run splits the cores so that ``workers`` trials fit; a cluster trial asks for its threads)."""
     import ray
 
     os.environ.setdefault("RAY_CHDIR_TO_TRIAL_DIR", "0")  # trials keep the driver's working directory
@@ -430,11 +432,11 @@ def _start_ray(address: str | None, workers: int) -> int:
     os.environ.setdefault("RAY_worker_niceness", "0")  # trials are the work: not Ray's default nice 15
     if address:
         ray.init(address=address, log_to_driver=False, configure_logging=False)
-        return 1
+        return threads or 1, float(threads or 1)
     cores = os.cpu_count() or 1
     # "local": a new embedded instance, even when `ray start` left a cluster address behind on this machine
     ray.init(address="local", num_cpus=cores, include_dashboard=False, log_to_driver=False, configure_logging=False)
-    return max(1, cores // workers)
+    return threads or max(1, cores // workers), cores / workers
 
 
 def _tune_run_config(name: str, root: pathlib.Path, metric_columns: list[str], parameter_columns: Any):
@@ -472,9 +474,7 @@ def run_sweep(
 
     from ray import tune
 
-    per_trial = _start_ray(address, workers)
-    threads = threads or per_trial
-    cpus = (os.cpu_count() or 1) / workers if not address else threads
+    threads, cpus = _start_ray(address, workers, threads)
     for cell in cells:
         cell.config["torch_threads"] = threads
     param_space = {
@@ -593,9 +593,7 @@ def run_search(
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search.optuna import OptunaSearch
 
-    per_trial = _start_ray(address, workers)
-    base["torch_threads"] = threads or per_trial
-    cpus = (os.cpu_count() or 1) / workers if not address else base["torch_threads"]
+    base["torch_threads"], cpus = _start_ray(address, workers, threads)
     asha = spec.get("asha") or {}
     scheduler = ASHAScheduler(
         time_attr="timesteps",
@@ -659,10 +657,8 @@ def read_cells(root: str | os.PathLike) -> list[dict[str, Any]]:
 
 def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
     """The chosen model of a finished cell on the evaluation seeds (cached in the run folder); None if unfinished."""
-    from sb3_macd.envs.vec import make_vec_env
-    from sb3_macd.evaluation import EpisodeResults, run_episodes
-    from sb3_macd.ppo import MACDPPO
-    from sb3_macd.training import load_scenario_config
+    from sb3_macd.evaluation import EpisodeResults
+    from sb3_macd.training import evaluate_saved_model
 
     run_dir = pathlib.Path(cell["run_dir"])
     model_path = run_dir / CHOSEN
@@ -674,10 +670,7 @@ def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
         stored = json.loads(cache.read_text())
         if stored.get("key") == key:
             return EpisodeResults(cell["id"], **{k: _array(k, v) for k, v in stored["episodes"].items()})
-    scenario = load_scenario_config(model_path)
-    env = make_vec_env(scenario["env"], 1, **scenario["env_kwargs"])
-    model = MACDPPO.load(model_path, env=env, device="cpu")
-    result = run_episodes(model, scenario["env"], scenario["env_kwargs"], episodes, seed=seed, name=cell["id"])
+    result, _ = evaluate_saved_model(model_path, episodes, seed, name=cell["id"])
     cache.write_text(json.dumps({"key": key, "episodes": result.to_json()["episodes"]}))
     return result
 

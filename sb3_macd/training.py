@@ -693,6 +693,17 @@ def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
     return [p for p in found if p.is_file()]
 
 
+def evaluate_saved_model(
+    path: str | os.PathLike, episodes: int, seed: int, name: str = "model", **env_overrides: Any
+) -> tuple[Any, MACDPPO]:
+    """Load a model zip and run ``episodes`` episodes on seeds ``seed + k`` of the scenario it was trained on
+    (``env_overrides`` change its scenario arguments); return the ``EpisodeResults`` and the model."""
+    scenario = load_scenario_config(path)
+    env_kwargs = {**scenario["env_kwargs"], **env_overrides}
+    model = MACDPPO.load(path, env=make_vec_env(scenario["env"], 1, **env_kwargs), device="cpu")
+    return run_episodes(model, scenario["env"], env_kwargs, episodes, seed=seed, name=name), model
+
+
 def choose_model(run_dir: str | os.PathLike, episodes: int = 300) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The checkpoint rule, the same for every method: among :func:`model_candidates`, the highest success on
     ``episodes`` validation episodes (seeds ``VALIDATION_SEED + k``, apart from training and from the tables'
@@ -700,10 +711,8 @@ def choose_model(run_dir: str | os.PathLike, episodes: int = 300) -> tuple[dict[
     run_dir = pathlib.Path(run_dir)
     scores = []
     for path in model_candidates(run_dir):
-        scenario = load_scenario_config(path)
-        env = make_vec_env(scenario["env"], 1, **scenario["env_kwargs"])
-        model = MACDPPO.load(path, env=env, device="cpu")
-        s = run_episodes(model, scenario["env"], scenario["env_kwargs"], episodes, seed=VALIDATION_SEED).summary()
+        result, model = evaluate_saved_model(path, episodes, VALIDATION_SEED)
+        s = result.summary()
         scores.append(
             {
                 "file": str(path.relative_to(run_dir)),
