@@ -71,6 +71,8 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--save-freq", type=_positive_int, help="write a checkpoint every this many steps (config: checkpoint_freq)"
     )
+    p.add_argument("--stop-success", type=float, help="end once evaluation success at the last stage reaches this")
+    p.add_argument("--max-minutes", type=float, help="end once this many minutes of wall-clock produced the model")
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
     p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
     p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
@@ -94,7 +96,8 @@ def train_parser() -> argparse.ArgumentParser:
 
 #: train.py flags that describe a single run, and so do not combine with --sweep / --tune
 SINGLE_RUN_FLAGS = ("env", "n_agents", "n_predators", "n_preys", "method", "timesteps", "seed", "n_envs", "config", "resume",
-                    "init_from", "curriculum", "eval_freq", "eval_episodes", "save_freq", "env_kwargs", "seeds")  # fmt: skip
+                    "init_from", "curriculum", "eval_freq", "eval_episodes", "save_freq", "env_kwargs", "seeds",
+                    "stop_success", "max_minutes")  # fmt: skip
 
 
 def grid_main(args: argparse.Namespace) -> int:
@@ -195,6 +198,8 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
         ("eval_freq", "eval_freq", int),
         ("eval_episodes", "eval_episodes", int),
         ("save_freq", "checkpoint_freq", int),
+        ("stop_success", "stop_success", float),
+        ("max_minutes", "max_minutes", float),
     ):
         if getattr(args, flag) is not None:
             config[key] = cast(getattr(args, flag))
@@ -276,7 +281,9 @@ def print_training_summary(final: pathlib.Path) -> None:
     run_dir = final.parent
     record = json.loads((run_dir / "training.json").read_text())
     last = record.get("final_evaluation")
-    if record.get("curriculum_incomplete"):
+    if record.get("stopped_by") == "max_minutes":
+        print(f"note: stopped after max_minutes, at team size {record['team_size']}")
+    elif record.get("curriculum_incomplete"):
         print(
             f"note: the curriculum stopped at team size {record['team_size']} (success "
             f"{record['curriculum_threshold']:.0%} not reached); the model is trained for that size"

@@ -52,6 +52,10 @@ DEFAULTS: dict[str, Any] = {
     "checkpoint_freq": 250_000,
     "curriculum": None,
     "curriculum_threshold": 0.9,
+    # End the run early (SB3's StopTrainingOnRewardThreshold, on success): once evaluation success at the last
+    # stage reaches this, and once this many minutes of wall-clock produced the model (recipe studies).
+    "stop_success": None,
+    "max_minutes": None,
     # Train on rewards divided by a running std of the discounted return (SB3's VecNormalize, no obs
     # normalisation). The value targets then stay O(1), so the value loss does not swamp the shared
     # network's gradient under max_grad_norm. Evaluation always reports raw rewards.
@@ -101,6 +105,10 @@ def validate_config(config: dict[str, Any]) -> dict[str, Any]:
     for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
         if int(config[key]) < 1:
             raise ValueError(f"{key} must be >= 1, got {config[key]}")
+    if config["stop_success"] is not None and not 0 < float(config["stop_success"]) <= 1:
+        raise ValueError(f"stop_success must be a success rate in (0, 1], got {config['stop_success']}")
+    if config["max_minutes"] is not None and not float(config["max_minutes"]) > 0:
+        raise ValueError(f"max_minutes must be > 0, got {config['max_minutes']}")
     if config["coverage_bonus"] and config["env"] != "navigation":
         raise ValueError("coverage_bonus applies to navigation only")
     if config["curriculum"] is not None:
@@ -273,6 +281,7 @@ class TrainingMonitor(BaseCallback):
         self.best = _read_best(run_dir)
         self.last_eval: dict[str, float] | None = None
         self.reached_threshold = False
+        self.out_of_time = False
         self._next_eval = self._next_ckpt = 0
         self._bar = None
         self._t0 = self._last_heartbeat = time.time()
@@ -299,6 +308,10 @@ class TrainingMonitor(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.stop:  # SIGINT / SIGTERM: train() saves a checkpoint once learn() has returned
+            return False
+        budget = self.config["max_minutes"]
+        if budget is not None and self.segments is not None and self.segments.productive_minutes() >= budget:
+            self.out_of_time = True
             return False
         if self.segments is not None and time.time() - self._last_heartbeat > 30:
             # training.json keeps this segment's time even if the process is killed before the next checkpoint
@@ -332,6 +345,8 @@ class TrainingMonitor(BaseCallback):
         summary = {
             "timesteps": int(self.model.num_timesteps),
             "wall_time": round(time.time() - self._t0, 1),
+            # minutes of wall-clock that produced this model, across curriculum stages and resumed segments
+            "wall_time_min": round(self.segments.productive_minutes(), 2) if self.segments is not None else None,
             "team_size": int(self.env_kwargs.get(TEAM_SIZE_KEY[self.config["env"]], 0)),
             "success": float(result.success.mean()),
             "steps": float(result.steps.mean()),
@@ -520,6 +535,7 @@ def train(
             runs.truncate_evaluations(run_dir, model.num_timesteps)
         segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run_state.get("wall_time_min", 0.0)))
         stop = runs.StopRequest()
+        stopped_by = None
         with stop.installed():
             for index in range(stage, len(sizes)):
                 if index > stage:
@@ -540,7 +556,7 @@ def train(
                     run_dir,
                     config,
                     kwargs,
-                    stop_at_success=None if last_stage else config["curriculum_threshold"],
+                    stop_at_success=config["stop_success"] if last_stage else config["curriculum_threshold"],
                     progress=progress,
                     stop=stop,
                     segments=segments,
@@ -556,6 +572,13 @@ def train(
                     segments.update(model.num_timesteps)
                     print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
                     raise TrainingInterrupted(path)
+                if monitor.out_of_time:
+                    stopped_by = "max_minutes"
+                    print(f"\nmax_minutes {config['max_minutes']} reached at {model.num_timesteps} timesteps")
+                    break
+                if last_stage and monitor.reached_threshold:
+                    stopped_by = "stop_success"
+                    print(f"\nstop_success {config['stop_success']} reached at {model.num_timesteps} timesteps")
                 if not last_stage and not monitor.reached_threshold:
                     print(
                         f"team size {sizes[index]} did not reach success {config['curriculum_threshold']}; "
@@ -567,13 +590,15 @@ def train(
             final = atomic_save(model, run_dir / "model.zip", state)
             segments.update(model.num_timesteps)
             incomplete = sizes[-1] is not None and model.scenario_config["stage"] < len(sizes) - 1
-            finish_run(run_dir, config, model, incomplete=incomplete)
+            finish_run(run_dir, config, model, incomplete=incomplete, stopped_by=stopped_by)
         return final
     finally:
         lock.close()
 
 
-def finish_run(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool) -> None:
+def finish_run(
+    run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool, stopped_by: str | None = None
+) -> None:
     """Evaluate the final model on the validation seeds, record it in training.json, and write the model card."""
     from sb3_macd.evaluation import results_table
 
@@ -585,6 +610,7 @@ def finish_run(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, in
     record.update(
         team_size=int(kwargs.get(TEAM_SIZE_KEY[config["env"]], _default_kwarg(config["env"], TEAM_SIZE_KEY[config["env"]]))),
         curriculum_incomplete=bool(incomplete),
+        stopped_by=stopped_by,  # "max_minutes", "stop_success" or None (the timesteps ran out)
         curriculum_threshold=config["curriculum_threshold"],
         final_evaluation={
             "episodes": int(summary["episodes"]),

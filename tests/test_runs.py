@@ -206,6 +206,8 @@ def _broken(tmp_path, name, text):
         (lambda t: ["--config", str(write_config(t, policy_kwargs={"comm": "telepathy"}))], "comm"),
         (lambda t: ["--config", str(write_config(t)), "--timesteps", "inf"], "finite step count"),
         (lambda t: ["--config", str(write_config(t)), "--threads", "-1"], "whole number >= 1"),
+        (lambda t: ["--config", str(write_config(t)), "--stop-success", "95"], "stop_success must be a success rate"),
+        (lambda t: ["--config", str(write_config(t)), "--max-minutes", "0"], "max_minutes must be > 0"),
         (lambda t: ["--n-agents", "500"], "GiB"),  # the shipped config's n_envs and batch size
         (
             lambda t: ["--config", str(write_config(t)), "--init-from", str(ROOT / "models" / "predator_prey_3v1_macd.zip")],

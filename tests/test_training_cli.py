@@ -12,7 +12,7 @@ import yaml
 
 from sb3_macd import MACDPPO, joint_agents_v0, make_vec_env, parallel_env
 from sb3_macd.cli import evaluate_main, train_main
-from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, welch_mark
+from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, run_episodes, welch_mark
 from sb3_macd.training import CONFIG_DIR, METHODS, TrainingMonitor, build_model, load_config, load_scenario_config
 
 
@@ -78,6 +78,40 @@ def test_curriculum_moves_through_team_sizes_and_init_from_warm_starts(tiny_conf
     )
     warm = MACDPPO.load(tmp_path / "warm" / "model.zip")
     assert warm.observation_space["obs"].shape[0] == 5
+
+
+def test_a_run_stops_at_its_success_target_or_its_time_budget(tiny_config, tmp_path):
+    """``stop_success`` ends the last stage at the first evaluation that reaches it (not an earlier stage);
+    ``max_minutes`` ends the run once that much wall-clock produced the model; both say so in training.json."""
+    config = yaml.safe_load(tiny_config.read_text())
+    path = tmp_path / "stop.yaml"
+    # every evaluation succeeds (patched): the rule, not learning, is tested
+    path.write_text(yaml.safe_dump({**config, "curriculum_threshold": 0.0, "stop_success": 1.0}))
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr("sb3_macd.training.run_episodes", _always_successful(run_episodes))
+        assert train_tiny(path, tmp_path / "hit", "--curriculum", "2,3", "--timesteps", "4096") == 0
+    record = json.loads((tmp_path / "hit" / "training.json").read_text())
+    evaluations = [json.loads(line) for line in (tmp_path / "hit" / "evaluations.jsonl").read_text().splitlines()]
+    assert record["stopped_by"] == "stop_success" and record["team_size"] == 3
+    assert [e["team_size"] for e in evaluations] == [2, 3]  # stage 1 passed at its first evaluation, then stopped
+    assert record["timesteps"] < 4096
+    assert train_tiny(tiny_config, tmp_path / "late", "--timesteps", "10000000", "--max-minutes", "0.05") == 0
+    record = json.loads((tmp_path / "late" / "training.json").read_text())
+    assert record["stopped_by"] == "max_minutes" and record["timesteps"] < 10_000_000
+    assert 0.05 <= record["wall_time_min"] < 1.0
+    minutes = [
+        json.loads(line)["wall_time_min"] for line in (tmp_path / "late" / "evaluations.jsonl").read_text().splitlines()
+    ]
+    assert minutes == sorted(minutes) and minutes[-1] <= record["wall_time_min"]
+
+
+def _always_successful(run_episodes):
+    def run(*args, **kwargs):
+        result = run_episodes(*args, **kwargs)
+        result.success[:] = True
+        return result
+
+    return run
 
 
 def hand_run(model, episodes, n_agents, max_steps):

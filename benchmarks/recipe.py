@@ -1,0 +1,133 @@
+"""The faster recipe (issue "Table I"): wall-clock minutes to 95% validation success at navigation N=6.
+
+    python train.py --sweep sb3_macd/sweeps/recipe_n6.yaml --workers 2     # the runs (about 30 min a cell)
+    python benchmarks/recipe.py [--sweep runs/sweeps/recipe_n6] [--no-write] [--plot benchmarks/recipe_n6.png]
+
+Reads each run of the sweep (its ``evaluations.jsonl``: every 100k steps, 50 validation episodes, deterministic,
+with the wall-clock minutes that produced the model; ``training.json``) and writes the "recipe" section of
+benchmarks/RESULTS.md: per recipe and method, minutes and steps to the first evaluation at N=6 with at least
+95% success (the run then stops), minutes to leave the curriculum's N=3 stage, the best N=6 success within the
+30-minute budget, and env-steps per second. Both methods of a recipe ran side by side, one torch thread each.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+from results_md import benchmark_parser, machine, update_section
+
+from sb3_macd.experiments import load_sweep
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SPEC = ROOT / "sb3_macd" / "sweeps" / "recipe_n6.yaml"
+TARGET = 0.95
+FINAL_TEAM = 6
+LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER"}
+
+
+def run_summary(run_dir: pathlib.Path) -> dict | None:
+    """Time to the target and the curve of one run, or None if it has not started."""
+    log = run_dir / "evaluations.jsonl"
+    if not log.is_file():
+        return None
+    evals = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    record = json.loads((run_dir / "training.json").read_text())
+    final = [e for e in evals if e["team_size"] == FINAL_TEAM]
+    hit = next((e for e in final if e["success"] >= TARGET), None)
+    switch = next((e for e in evals if e["team_size"] == FINAL_TEAM), None)
+    last_small = [e for e in evals if e["team_size"] != FINAL_TEAM]
+    best = max(final, key=lambda e: (e["success"], -e["steps"])) if final else None
+    return {
+        "evals": evals,
+        "hit": hit,
+        "switch_min": last_small[-1]["wall_time_min"] if last_small and switch else None,
+        "best": best,
+        "timesteps": int(record["timesteps"]),
+        "minutes": float(record["wall_time_min"]),
+        "stopped_by": record.get("stopped_by", "running" if "final_evaluation" not in record else None),
+    }
+
+
+def fmt_row(cell: str, method: str, s: dict | None) -> str:
+    if s is None:
+        return f"| {cell} | {LABEL[method]} | not run | | | | | |"
+    hit = f"**{s['hit']['wall_time_min']:.1f}**" if s["hit"] else f"> {s['minutes']:.0f}"
+    hit_steps = f"{s['hit']['timesteps'] / 1e6:.1f}M" if s["hit"] else "-"
+    switch = f"{s['switch_min']:.1f}" if s["switch_min"] is not None else "never"
+    best = (
+        f"{100 * s['best']['success']:.0f}% / {s['best']['steps']:.1f} at {s['best']['wall_time_min']:.0f} min"
+        if s["best"]
+        else "-"
+    )
+    rate = s["timesteps"] / (60 * s["minutes"]) if s["minutes"] else float("nan")
+    state = {"stop_success": "95% reached", "max_minutes": "30 min", None: "ended", "running": "running"}[s["stopped_by"]]
+    return f"| {cell} | {LABEL[method]} | {hit} | {hit_steps} | {switch} | {best} | {rate:,.0f} | {state} |"
+
+
+def plot(summaries: dict, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, method in zip(axes, LABEL):
+        for (cell, m), s in summaries.items():
+            if m != method or s is None:
+                continue
+            small = [e for e in s["evals"] if e["team_size"] != FINAL_TEAM]
+            final = [e for e in s["evals"] if e["team_size"] == FINAL_TEAM]
+            (line,) = ax.plot([e["wall_time_min"] for e in final], [100 * e["success"] for e in final], marker=".", label=cell)
+            ax.plot([e["wall_time_min"] for e in small], [100 * e["success"] for e in small], ls=":", color=line.get_color())
+        ax.axhline(100 * TARGET, color="grey", lw=0.8, ls="--")
+        ax.set(title=f"{LABEL[method]} (dotted: the N=3 stage)", xlabel="wall-clock minutes (1 torch thread)",
+               xlim=(0, 31), ylim=(0, 101))  # fmt: skip
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("validation success (%)")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--sweep", default=str(ROOT / "runs" / "sweeps" / "recipe_n6"), help="the sweep's folder")
+    parser.add_argument("--plot", default=str(ROOT / "benchmarks" / "recipe_n6.png"), help="success against minutes")
+    args = parser.parse_args()
+    _, cells = load_sweep(SPEC, root=args.sweep)
+    summaries = {(c.name, c.method): run_summary(c.run_dir) for c in cells}
+    lines = [
+        "## The recipe: minutes to 95% at navigation N=6 (`benchmarks/recipe.py`)",
+        "",
+        "`sb3_macd/sweeps/recipe_n6.yaml`: navigation N=6 from scratch with each method's shipped stage-1 config",
+        "(curriculum 3 -> 6), one change per recipe; seed 0; the run stops at the first evaluation at N=6 with",
+        f"at least {TARGET:.0%} success (50 validation episodes every 100k steps, deterministic) or after 30 minutes.",
+        "Both methods of a recipe ran side by side, one torch thread each "
+        f"({machine()}); minutes are the wall-clock that produced the model (evaluations included).",
+        "",
+        "| recipe | method | minutes to 95% | steps to 95% | minutes at N=3 | best N=6 success / steps | env-steps/s | end |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [fmt_row(cell, method, s) for (cell, method), s in summaries.items()]
+    lines += ["", "Recipes (each on top of the shipped config; `ep4` = 4 PPO epochs per rollout instead of 10):", ""]
+    lines += [f"- `{c.name}`: {_describe(c.config)}" for c in cells if c.method == "macd"]
+    text = "\n".join(lines)
+    print(text)
+    if args.plot:
+        plot(summaries, pathlib.Path(args.plot))
+        print(f"plot: {args.plot}")
+    if not args.no_write:
+        update_section("recipe", text)
+
+
+def _describe(config: dict) -> str:
+    algo = config["algo_kwargs"]
+    return (
+        f"{config['n_envs']} envs x {algo['n_steps']} steps, minibatch {algo['batch_size']}, {algo['n_epochs']} epochs, "
+        f"learning rate {algo['learning_rate']}, curriculum {config['curriculum']} at {config['curriculum_threshold']:.0%}"
+    )
+
+
+if __name__ == "__main__":
+    main()

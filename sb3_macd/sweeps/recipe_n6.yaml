@@ -1,0 +1,29 @@
+# The faster recipe (issue "Table I"): navigation N=6 from scratch, curriculum 3 -> 6, judged by wall-clock
+# minutes to 95% validation success at N=6 (50 episodes, every 100k steps), capped at 30 minutes of training.
+# One recipe per cell, both methods side by side with one torch thread each (--workers 2), seed 0; each cell
+# changes one thing against the one before it. The table: python benchmarks/recipe.py (RESULTS.md "The recipe").
+#   python train.py --sweep sb3_macd/sweeps/recipe_n6.yaml --workers 2      # resume: the same command
+name: recipe_n6
+methods: [macd, transfer]
+seeds: [0]
+pick_episodes: 100
+defaults:
+  env: navigation
+  config: navigation_{method}.yaml   # the shipped stage-1 recipe: 32 envs x 128 steps, minibatch 1024, 10 epochs
+  timesteps: 20000000                # never reached: the run ends at 95% or after 30 minutes
+  stop_success: 0.95
+  max_minutes: 30
+  table: false
+cells:
+  - name: base                       # the shipped recipe
+  - name: ep4                        # 4 PPO epochs per rollout, as the paper's Algorithm 1
+    algo_kwargs: {n_epochs: 4}
+  - name: ep4_cur60                  # ... and move on to N=6 at 60% success at N=3 instead of 80%
+    algo_kwargs: {n_epochs: 4}
+    curriculum_threshold: 0.6
+  - name: ep4_roll64                 # ... (80%) with 64 envs x 64 steps and a minibatch of 2048
+    n_envs: 64
+    algo_kwargs: {n_epochs: 4, n_steps: 64, batch_size: 2048}
+  - name: ep4_lin1e3                 # ... (32 x 128) with a learning rate from 1e-3 decaying linearly to 0 at 4M
+    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3}  # steps (about 30 minutes of ep4)
+    timesteps: 4000000
