@@ -24,8 +24,8 @@ from sb3_macd.training import VALIDATION_SEED
 
 TEAMS = (6, 15, 20, 29)
 #: paper Table I (success %, steps): MACD-RL, TRANSFER
-PAPER = {6: ((100, 14.17), (99, 16.2)), 15: ((99, 15.13), (98, 17.18)), 20: ((99, 17.05), (96, 20.11)),
-         29: ((98, 20.06), (93, 25.2))}  # fmt: skip
+PAPER = {6: ((100, 14.17), (100, 14.2)), 15: ((99, 15.13), (97, 17.18)), 20: ((99, 17.05), (98, 20.11)),
+         29: ((98, 20.06), (96, 25.2))}  # fmt: skip
 
 
 def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, float]:

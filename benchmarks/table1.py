@@ -1,0 +1,128 @@
+"""Paper Table I on our cooperative navigation: N = 6, 15, 20, 29, MACD-RL against TRANSFER.
+
+    python benchmarks/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1]
+
+Per N and method the model is ``models/navigation_n<N>_<method>.zip`` when it is shipped; otherwise, with
+``--wip DIR`` (a ``table1`` sweep folder, ``sb3_macd/sweeps/table1.yaml``), the newest checkpoint of that
+cell's run, marked "in training" with its steps; otherwise the row says no model is trained. Beside it, the
+shipped N=6 models run zero-shot at each N. Each model runs ``--episodes`` episodes on the evaluation seeds
+(1,000,000 + k), acting deterministically, as ``evaluate.py`` does; Welch's t-test (5%) against TRANSFER, the
+paper's rows, the full-information controller of ``benchmarks/oracle.py`` and the wall-clock that trained each
+model (all stages of its chain). Writes the "Table I" section of benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+from oracle import PAPER, run as oracle_run
+from results_md import benchmark_parser, machine, update_section
+
+from sb3_macd.evaluation import EVAL_SEED
+from sb3_macd.experiments import newest_checkpoint, paper_tables
+from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+TEAMS = (6, 15, 20, 29)
+METHODS = ("macd", "transfer")
+
+
+def model_for(n: int, method: str, wip: pathlib.Path | None) -> tuple[pathlib.Path | None, str, float | None]:
+    """The model of a Table I cell, what it is, and the wall-clock minutes that trained it (all stages)."""
+    shipped = ROOT / "models" / f"navigation_n{n}_{method}.zip"
+    if shipped.is_file():
+        record = shipped.with_suffix(".train.json")
+        minutes = json.loads(record.read_text())["wall_time_min"] if record.is_file() else None
+        return shipped, "shipped", minutes
+    run = wip / f"nav{n}_{method}_s0" if wip else None
+    if run is not None and (path := newest_checkpoint(run)) is not None:
+        from sb3_macd.runs import read_run_state
+
+        state = read_run_state(path)
+        done = run / "sweep_cell.json"
+        source = json.loads(done.read_text())["init_from"] if done.is_file() else None
+        start = _chain_minutes(run, source)
+        return path, f"in training: {state['timesteps'] / 1e6:.2f}M steps", start + float(state["wall_time_min"])
+    return None, "not trained", None
+
+
+def _chain_minutes(run: pathlib.Path, source: str | None) -> float:
+    """Minutes of the stages before ``run``: the shipped N=6 model's and any earlier cell's of the chain."""
+    config = json.loads((run.parent / "cells.json").read_text())
+    cell = next(c for c in config if pathlib.Path(c["run_dir"]).name == run.name)
+    parent = cell.get("depends_on")
+    if parent:
+        parent_run = run.parent / parent
+        record = json.loads((parent_run / "sweep_cell.json").read_text())
+        return _chain_minutes(parent_run, record.get("init_from")) + float(record["result"]["wall_time_min"])
+    init = cell.get("init_file")
+    record = (ROOT / init).with_suffix(".train.json") if init else None
+    return float(json.loads(record.read_text())["wall_time_min"]) if record and record.is_file() else 0.0
+
+
+def table(entries: list[dict], extra: dict[int, str], header_extra: str) -> str:
+    _, text = paper_tables(entries, "markdown", titles=False)
+    lines = text.splitlines()
+    lines[0] += header_extra
+    lines[1] += "---|" * header_extra.count("|")
+    for i, line in enumerate(lines[2:], start=2):
+        lines[i] += extra[int(line.split("|")[1])]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--wip", type=pathlib.Path, help="a table1 sweep folder: its newest checkpoints stand in")
+    args = parser.parse_args()
+
+    trained, zero_shot, extra_trained, extra_zero = [], [], {}, {}
+    for n in TEAMS:
+        horizon = min(range(1, 6), key=lambda h: (-(r := oracle_run(n, 300, VALIDATION_SEED, h))["success"], r["steps"]))
+        oracle = oracle_run(n, args.episodes, EVAL_SEED, horizon)
+        (pm, ps), (tm, ts) = PAPER[n]
+        what, minutes = [], []
+        for method in METHODS:
+            path, status, mins = model_for(n, method, args.wip)
+            what.append(status)
+            minutes.append(f"{mins:.0f}" if mins is not None else "-")
+            if path is not None:
+                result = evaluate_saved_model(path, args.episodes, EVAL_SEED, name=method, n_agents=n)[0]
+                trained.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
+            n6 = ROOT / "models" / f"navigation_n6_{method}.zip"
+            result = evaluate_saved_model(n6, args.episodes, EVAL_SEED, name=method, n_agents=n)[0]
+            zero_shot.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
+        paper = f" {pm} / {ps} | {tm} / {ts} | {oracle['success']:.0f} / {oracle['steps']:.2f} |"
+        extra_trained[n] = paper + f" {' / '.join(what)} | {' / '.join(minutes)} |"
+        extra_zero[n] = paper
+        print(f"N={n}: {what}")
+    paper_cols = " paper MACD-RL success % / steps | paper TRANSFER success % / steps | full information success % / steps |"
+    how = (
+        f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
+        "Welch's t-test (5%) against TRANSFER, order success/steps/reward (`+` better, `=` no significant "
+        "difference, `-` worse). Messages: kept neighbours per agent per step (TRANSFER keeps every agent in "
+        "range). Full information: `benchmarks/oracle.py` (Hungarian assignment, then straight to the landmark). "
+        f"Minutes: the wall-clock that trained the model, all stages of its chain ({machine()}, 1 torch thread per "
+        "run, two runs side by side). The paper's rows are on its environment, not ours."
+    )
+    body = "\n\n".join(
+        [
+            "## Table I: cooperative navigation (`benchmarks/table1.py`)",
+            how,
+            "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1.yaml`, a chain "
+            "N=6 -> 15 -> 20 -> 29 with `navigation_<method>_finetune.yaml`, the same for both methods).",
+            table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
+            if trained
+            else "(no model yet)",
+            "**The shipped N=6 models zero-shot at each N.**",
+            table(zero_shot, extra_zero, paper_cols),
+        ]
+    )
+    print(body)
+    if not args.no_write:
+        update_section("table1", body)
+
+
+if __name__ == "__main__":
+    main()
