@@ -16,7 +16,8 @@ from __future__ import annotations
 import json
 import pathlib
 
-from oracle import PAPER, run as oracle_run
+from oracle import PAPER
+from oracle import run as oracle_run
 from results_md import benchmark_parser, machine, update_section
 
 from sb3_macd.evaluation import EVAL_SEED
