@@ -110,6 +110,7 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|",
     ]
     lines += [fmt_row(cell, method, s) for (cell, method), s in summaries.items()]
+    lines += ["", *verdict(summaries)]
     lines += ["", "Recipes (each on top of the shipped config; `ep4` = 4 PPO epochs per rollout instead of 10):", ""]
     lines += [f"- `{c.name}`: {_describe(c.config)}" for c in cells if c.method == "macd"]
     text = "\n".join(lines)
@@ -119,6 +120,30 @@ def main() -> None:
         print(f"plot: {args.plot}")
     if not args.no_write:
         update_section("recipe", text)
+
+
+def verdict(summaries: dict) -> list[str]:
+    """The fastest recipe per method: fewest minutes to 95%, else the best N=6 success within the budget."""
+    out = []
+    for method, label in LABEL.items():
+        runs = {cell: s for (cell, m), s in summaries.items() if m == method and s is not None}
+        if not runs:
+            continue
+        hits = {cell: s["hit"]["wall_time_min"] for cell, s in runs.items() if s["hit"]}
+        if hits:
+            cell = min(hits, key=hits.get)
+            out.append(
+                f"- {label}: fastest to 95% is `{cell}`, {hits[cell]:.1f} min ({len(hits)} of {len(runs)} recipes reached it)."
+            )
+            continue
+        scored = {
+            cell: (s["best"]["success"], -s["best"]["wall_time_min"]) if s["best"] else (-1, 0) for cell, s in runs.items()
+        }
+        cell = max(scored, key=scored.get)
+        best = runs[cell]["best"]
+        what = f"{100 * best['success']:.0f}% at {best['wall_time_min']:.0f} min" if best else "never reached N=6"
+        out.append(f"- {label}: no recipe reached 95% within the budget; the best N=6 success is `{cell}`'s, {what}.")
+    return out
 
 
 def _describe(config: dict) -> str:

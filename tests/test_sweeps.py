@@ -51,6 +51,16 @@ def test_a_bad_spec_is_a_one_line_error_before_anything_starts(tmp_path, capsys,
     assert not out.exists()
 
 
+@pytest.mark.parametrize("spec", sorted(p.name for p in (ROOT / "sb3_macd" / "sweeps").glob("*.yaml")))
+def test_every_shipped_spec_loads(spec, tmp_path):
+    path = ROOT / "sb3_macd" / "sweeps" / spec
+    if "space" in yaml.safe_load(path.read_text()):
+        experiments.load_search(path)
+    else:
+        _, cells = experiments.load_sweep(path, root=tmp_path)
+        assert cells and all(c.config["total_timesteps"] > 0 for c in cells)
+
+
 def test_single_run_flags_do_not_combine_with_a_sweep(capsys):
     with pytest.raises(SystemExit):
         train_main(["--sweep", str(SMOKE), "--timesteps", "100"])

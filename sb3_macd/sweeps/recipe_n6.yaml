@@ -18,7 +18,10 @@ cells:
   - name: base                       # the shipped recipe
   - name: ep4                        # 4 PPO epochs per rollout, as the paper's Algorithm 1
     algo_kwargs: {n_epochs: 4}
-  - name: ep4_cur60                  # ... and move on to N=6 at 60% success at N=3 instead of 80%
+  - name: ep4_cov                    # ... and a training-only bonus of 0.5 x the fraction of landmarks covered, each
+    algo_kwargs: {n_epochs: 4}       # step (the success bonus alone says nothing until all six are covered)
+    coverage_bonus: 0.5
+  - name: ep4_cur60                  # ... (no coverage bonus) moving on to N=6 at 60% success at N=3 instead of 80%
     algo_kwargs: {n_epochs: 4}
     curriculum_threshold: 0.6
   - name: ep4_roll64                 # ... (80%) with 64 envs x 64 steps and a minibatch of 2048
