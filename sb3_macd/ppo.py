@@ -45,6 +45,11 @@ class MACDPPO(PPO):
         it near this target (default 0.4, chosen in benchmarks/RESULTS.md): after each update
         ``lambda += lagrange_lr * (kept - target)``, clipped at 0, and the loss gains ``lambda * kept``. None
         disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
+    :param target_messages: a budget in messages instead of a fraction: the same multiplier holds the expected
+        number of kept neighbours per agent per step at most at this many (``lambda += lagrange_lr * (messages -
+        target) / target``, the loss gains ``lambda * messages / target``). Below the budget the multiplier decays
+        to 0, so a small team with few agents in range keeps them all, and a large one keeps a smaller share.
+        Needs ``target_kept_fraction=None``.
     :param lagrange_lr: step size of that multiplier per update
     :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
         the map f. Off by default: on navigation N=15 it pushed the posteriors apart (in-range KL 2.5 -> 70) and
@@ -69,6 +74,7 @@ class MACDPPO(PPO):
         comm_coef: float = 0.0,
         target_kept_fraction: float | None = 0.4,
         lagrange_lr: float = 0.5,
+        target_messages: float | None = None,
         tau_final: float | None = None,
         cost_through_kl: bool = False,
         store_edge_noise: bool = True,
@@ -81,6 +87,10 @@ class MACDPPO(PPO):
                 raise ValueError(f"{name} must be >= 0, got {value}")
         if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
             raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
+        if target_messages is not None and not target_messages > 0:
+            raise ValueError(f"target_messages must be > 0 or None, got {target_messages}")
+        if target_messages is not None and target_kept_fraction is not None:
+            raise ValueError("target_messages and target_kept_fraction are two budgets: set target_kept_fraction=None")
         if tau_final is not None and not tau_final > 0:
             raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
         self.cd_coef = float(cd_coef)
@@ -88,10 +98,11 @@ class MACDPPO(PPO):
         self.comm_coef = float(comm_coef)
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
         self.lagrange_lr = float(lagrange_lr)
+        self.target_messages = None if target_messages is None else float(target_messages)
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
         self.store_edge_noise = bool(store_edge_noise)
-        #: the Lagrange multiplier of target_kept_fraction (saved with the model, so a resume continues it)
+        #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
         self._tau_initial: float | None = None
         #: what the model was trained on ({"env", "env_kwargs", "method", "stage"}), saved with it; set by train.py
@@ -173,7 +184,9 @@ class MACDPPO(PPO):
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
         clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
         use_cd = policy.comm_mode == "cdn" and self.cd_coef > 0
+        budget = self.target_kept_fraction is not None or self.target_messages is not None
         cost = self.comm_coef + (self.lagrange_multiplier if self.target_kept_fraction is not None else 0.0)
+        message_cost = self.lagrange_multiplier / self.target_messages if self.target_messages is not None else 0.0
         tau = self._anneal_tau()
 
         # The whole rollout once, then our own minibatches: per-agent clipping needs per-agent old
@@ -191,7 +204,21 @@ class MACDPPO(PPO):
 
         logs: dict[str, list[float]] = {
             k: []
-            for k in ("entropy", "pg", "value", "clip", "cd", "recon", "prior", "kept", "degree", "p_keep", "kl", "kl_med")
+            for k in (
+                "entropy",
+                "pg",
+                "value",
+                "clip",
+                "cd",
+                "recon",
+                "prior",
+                "kept",
+                "degree",
+                "p_keep",
+                "p_messages",
+                "kl",
+                "kl_med",
+            )  # fmt: skip
         }
         approx_kl_divs: list[float] = []
         continue_training = True
@@ -242,6 +269,10 @@ class MACDPPO(PPO):
                     expected_kept, kl_mean, kl_median = in_range_statistics(keep_prob, cdn.kl, obs["comm"])
                     if cost > 0 and expected_kept is not None:
                         loss = loss + cost * expected_kept
+                    messages = expected_messages(keep_prob, obs["comm"])
+                    if message_cost > 0:
+                        loss = loss + message_cost * messages
+                    logs["p_messages"].append(messages.item())
                     if expected_kept is not None:
                         logs["p_keep"].append(expected_kept.item())
                         logs["kl"].append(kl_mean)
@@ -292,8 +323,12 @@ class MACDPPO(PPO):
             if cdn_module.kl_norm:
                 record("comm/kl_scale", cdn_module.kl_scale.item())
             record("comm/tau", tau)
+            record("comm/expected_messages", float(np.mean(logs["p_messages"])))
             if self.target_kept_fraction is not None:
                 step = self.lagrange_lr * (expected_kept - self.target_kept_fraction)
+            elif self.target_messages is not None:
+                step = self.lagrange_lr * (float(np.mean(logs["p_messages"])) - self.target_messages) / self.target_messages
+            if budget:
                 self.lagrange_multiplier = max(0.0, self.lagrange_multiplier + step)
                 record("comm/lagrange_multiplier", self.lagrange_multiplier)
         record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -418,6 +453,11 @@ def in_range_statistics(keep_prob: th.Tensor, kl: th.Tensor, comm: th.Tensor) ->
     expected_kept = (keep_prob * candidates).sum() / count
     in_range = kl.detach()[candidates > 0]
     return expected_kept, in_range.mean().item(), in_range.median().item()
+
+
+def expected_messages(keep_prob: th.Tensor, comm: th.Tensor) -> th.Tensor:
+    """The expected number of kept neighbours per agent per step (self excluded; differentiable)."""
+    return (keep_prob * in_range_candidates(comm)).sum() / (comm.shape[0] * comm.shape[-1])
 
 
 def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:

@@ -11,6 +11,7 @@ from stable_baselines3.common.logger import configure
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.evaluation import _act, results_table, run_episodes
 from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
+from sb3_macd.ppo import expected_messages
 
 #: the N=6 MACD-RL model shipped before the filter existed: its f kept every edge
 PRE_FILTER_MODEL = (
@@ -100,6 +101,33 @@ def test_lagrange_multiplier_rises_above_the_target_and_is_saved(tmp_path):
     assert MACDPPO.load(tmp_path / "m.zip").lagrange_multiplier == pytest.approx(model.lagrange_multiplier)
 
 
+def _expected_messages(model, obs):
+    with th.no_grad():
+        obs_tensor, _ = model.policy.obs_to_tensor(obs)
+        network = model.policy.features_extractor.cdn.eval()
+        cdn = network(obs_tensor["obs"], obs_tensor["comm"], deterministic=True)
+        return float(expected_messages(network.keep_probability(cdn), obs_tensor["comm"]))
+
+
+def test_a_message_budget_presses_only_above_it(tmp_path):
+    """target_messages: above the budget the multiplier rises and the expected messages fall; a budget above
+    every agent's candidates never presses (the multiplier stays 0)."""
+    obs = make_vec_env("navigation", 64, seed=123, n_agents=5).reset()
+    messages, multiplier = {}, {}
+    for budget in (None, 0.2, 10.0):
+        model = MACDPPO(
+            "MACDPolicy", nav(), n_steps=32, batch_size=128, n_epochs=4, learning_rate=1e-2, seed=0,
+            target_kept_fraction=None, target_messages=budget, lagrange_lr=2.0, **TINY,
+        )  # fmt: skip
+        model.set_logger(configure(str(tmp_path / str(budget)), ["csv"]))
+        model.learn(2048)
+        messages[budget], multiplier[budget] = _expected_messages(model, obs), model.lagrange_multiplier
+    assert messages[0.2] < messages[None] - 0.2, messages
+    assert multiplier[0.2] > 0 and multiplier[10.0] == 0.0 and multiplier[None] == 0.0, multiplier
+    with open(tmp_path / "0.2" / "progress.csv") as f:
+        assert "comm/expected_messages" in next(csv.reader(f))
+
+
 def test_tau_anneals_linearly_to_tau_final():
     model = MACDPPO("MACDPolicy", nav(4), n_steps=16, batch_size=64, n_epochs=1, tau_final=0.25, seed=0, **TINY)
     model.learn(64 * 4)
@@ -108,7 +136,15 @@ def test_tau_anneals_linearly_to_tau_final():
 
 
 @pytest.mark.parametrize(
-    "kwargs", [dict(comm_coef=-1), dict(target_kept_fraction=1.5), dict(tau_final=0), dict(lagrange_lr=-0.1)]
+    "kwargs",
+    [
+        dict(comm_coef=-1),
+        dict(target_kept_fraction=1.5),
+        dict(tau_final=0),
+        dict(lagrange_lr=-0.1),
+        dict(target_messages=0),
+        dict(target_messages=2.0, target_kept_fraction=0.4),
+    ],
 )
 def test_bad_filter_knobs_are_refused(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
