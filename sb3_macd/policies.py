@@ -93,6 +93,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
     :param edge_fn: the CDN's map f, ``"monotone"`` or ``"mlp"`` (``"cdn"``; see :class:`CognitionDifferenceNetwork`)
     :param edge_threshold: initial threshold of the monotone f (``"cdn"``)
     :param kl_norm: normalise the cognition difference by its running in-range mean before f (``"cdn"``)
+    :param detach_kl: the policy's gradient through the edges stops at the cognition difference (``"cdn"``)
     """
 
     def __init__(
@@ -107,6 +108,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         edge_fn: str = "monotone",
         edge_threshold: float = 1.0,
         kl_norm: bool = True,
+        detach_kl: bool = False,
     ) -> None:
         check_joint_space(observation_space)
         super().__init__(observation_space, features_dim=hidden_dim)
@@ -124,6 +126,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
                 edge_fn=edge_fn,
                 edge_threshold=edge_threshold,
                 kl_norm=kl_norm,
+                detach_kl=detach_kl,
             )
             self.node = mlp([hidden_dim + cognition_dim, hidden_dim], last_activation=True)
         else:
@@ -243,6 +246,7 @@ class MACDPolicy(ActorCriticPolicy):
         learned threshold and slope; the default) or ``"mlp"`` (unconstrained; the first shipped models)
     :param edge_threshold: initial threshold of the monotone f, in units of the running in-range KL scale
     :param kl_norm: normalise ``log(1 + KL)`` by its running in-range mean before f
+    :param detach_kl: the policy's gradient through the edges moves f only, never the cognitions
     :param kwargs: the rest of ``ActorCriticPolicy``'s arguments (``ortho_init``, ``optimizer_kwargs``, ...)
     """
 
@@ -260,6 +264,7 @@ class MACDPolicy(ActorCriticPolicy):
         edge_fn: str = "monotone",
         edge_threshold: float = 1.0,
         kl_norm: bool = True,
+        detach_kl: bool = False,
         **kwargs: Any,
     ) -> None:
         check_joint_space(observation_space)
@@ -279,6 +284,7 @@ class MACDPolicy(ActorCriticPolicy):
             edge_fn=edge_fn,
             edge_threshold=edge_threshold,
             kl_norm=kl_norm,
+            detach_kl=detach_kl,
         )
         super().__init__(
             observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs

@@ -40,6 +40,17 @@ def test_monotone_f_never_raises_the_keep_probability_with_a_larger_kl(seed):
     assert th.all(margin.diff() <= 0)
 
 
+@pytest.mark.parametrize("detach_kl", [False, True])
+def test_detach_kl_keeps_the_edges_gradient_off_the_cognitions(detach_kl):
+    th.manual_seed(0)
+    cdn = CognitionDifferenceNetwork(obs_dim=6, hidden_dim=8, cognition_dim=3, detach_kl=detach_kl)
+    out = cdn(th.randn(2, 4, 6), th.ones(2, 4, 4))
+    out.edges.sum().backward()  # what PPO's loss sees of the filter: the straight-through edges
+    encoder_grad = sum(p.grad.abs().sum() for p in cdn.posterior.parameters() if p.grad is not None)
+    assert (encoder_grad == 0) == detach_kl
+    assert cdn.edge_fn.threshold.grad is not None and cdn.edge_fn.threshold.grad != 0  # f still learns
+
+
 def test_kl_scale_follows_the_in_range_kl_in_training_only():
     cdn = CognitionDifferenceNetwork(obs_dim=4, kl_norm=True, kl_norm_momentum=1.0)
     kl = th.full((2, 3, 3), 4.0)

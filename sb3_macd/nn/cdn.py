@@ -146,6 +146,10 @@ class CognitionDifferenceNetwork(nn.Module):
     :param kl_norm: divide ``log(1 + KL)`` by a running mean of its in-range values before ``f``, so that the
         threshold keeps its meaning while the VAE's KL scale drifts (updated in training mode only)
     :param kl_norm_momentum: momentum of that running mean, per training forward pass
+    :param detach_kl: the cognition difference that f reads is computed from detached posteriors, so the
+        policy's gradient through the edges moves f only and never the cognitions (which then learn from the VAE
+        loss and the node features). Without it PPO can keep edges by making every posterior alike, and the
+        cognitions collapse onto the prior (benchmarks/RESULTS.md, "The recipe")
     """
 
     def __init__(
@@ -160,6 +164,7 @@ class CognitionDifferenceNetwork(nn.Module):
         edge_threshold: float = 1.0,
         kl_norm: bool = True,
         kl_norm_momentum: float = 0.01,
+        detach_kl: bool = False,
     ) -> None:
         super().__init__()
         if tau <= 0:
@@ -173,6 +178,7 @@ class CognitionDifferenceNetwork(nn.Module):
         self.last_edge_noise: th.Tensor | None = None
         self.kl_norm = bool(kl_norm)
         self.kl_norm_momentum = float(kl_norm_momentum)
+        self.detach_kl = bool(detach_kl)
         if self.kl_norm:
             #: running mean of log(1 + KL) over in-range pairs: the unit of f's input
             self.register_buffer("kl_scale", th.ones(()))
@@ -218,7 +224,7 @@ class CognitionDifferenceNetwork(nn.Module):
         recon_loss = (recon - obs).pow(2).sum(-1).mean()
         prior_kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1).mean()
 
-        kl = pairwise_gaussian_kl(mu, logvar)
+        kl = pairwise_gaussian_kl(mu.detach(), logvar.detach()) if self.detach_kl else pairwise_gaussian_kl(mu, logvar)
         x = self.edge_input(kl, comm)
         margin = self.edge_fn(x)
         if deterministic:

@@ -21,6 +21,14 @@ cells:
   - name: ep4_cov                    # ... and a training-only bonus of 0.5 x the fraction of landmarks covered, each
     algo_kwargs: {n_epochs: 4}       # step (the success bonus alone says nothing until all six are covered)
     coverage_bonus: 0.5
+  - name: ep4_detach                 # MACD-RL: ep4 with the edges' gradient kept off the cognitions (their
+    methods: [macd]                  # posteriors collapsed onto the prior in base and ep4, and the filter with them)
+    algo_kwargs: {n_epochs: 4}
+    policy_kwargs: {detach_kl: true}
+  - name: ep4_detach_msg             # ... and a budget of 2.5 messages per agent instead of a kept fraction of 0.4
+    methods: [macd]                  # (never binding at N=3, where an agent has at most 2 others in range)
+    algo_kwargs: {n_epochs: 4, target_kept_fraction: null, target_messages: 2.5}
+    policy_kwargs: {detach_kl: true}
   - name: ep4_cur60                  # ... (no coverage bonus) moving on to N=6 at 60% success at N=3 instead of 80%
     algo_kwargs: {n_epochs: 4}
     curriculum_threshold: 0.6
