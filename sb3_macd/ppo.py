@@ -38,6 +38,10 @@ class MACDPPO(PPO):
         In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
         with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
+    :param cd_kl_weight: weight of the prior term inside the VAE loss, ``L_cd = recon + cd_kl_weight * KL(q || p)``
+        (1: the paper's eq. 19). Below 1 (a beta-VAE) the cognitions stay informative: with the L2
+        reconstruction the observations' total variance is about 4 nats, so at 1 encoding them costs more KL
+        than it saves, and every posterior collapses onto the prior (benchmarks/RESULTS.md, "The recipe")
     :param comm_coef: communication cost: this times the expected fraction of in-range candidate edges that
         the CDN keeps (the mean of the soft keep probabilities ``sigmoid(f)``), added to the loss, as IC3Net,
         ATOC and I2C price their gates. 0 disables it.
@@ -70,6 +74,7 @@ class MACDPPO(PPO):
         policy: str | type[BasePolicy],
         env: Any,
         cd_coef: float = 0.05,
+        cd_kl_weight: float = 1.0,
         ratio_mode: str = "joint",
         comm_coef: float = 0.0,
         target_kept_fraction: float | None = 0.4,
@@ -82,7 +87,8 @@ class MACDPPO(PPO):
     ) -> None:
         if ratio_mode not in RATIO_MODES:
             raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")
-        for name, value in (("cd_coef", cd_coef), ("comm_coef", comm_coef), ("lagrange_lr", lagrange_lr)):
+        for name, value in (("cd_coef", cd_coef), ("cd_kl_weight", cd_kl_weight), ("comm_coef", comm_coef),
+                            ("lagrange_lr", lagrange_lr)):  # fmt: skip
             if not value >= 0:
                 raise ValueError(f"{name} must be >= 0, got {value}")
         if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
@@ -94,6 +100,7 @@ class MACDPPO(PPO):
         if tau_final is not None and not tau_final > 0:
             raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
         self.cd_coef = float(cd_coef)
+        self.cd_kl_weight = float(cd_kl_weight)
         self.ratio_mode = ratio_mode
         self.comm_coef = float(comm_coef)
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
@@ -259,7 +266,7 @@ class MACDPPO(PPO):
 
                 cdn = evaluated.comm.cdn
                 if cdn is not None:
-                    cd_loss = cdn.recon_loss + cdn.prior_kl
+                    cd_loss = cdn.recon_loss + self.cd_kl_weight * cdn.prior_kl
                     logs["cd"].append(cd_loss.item())
                     logs["recon"].append(cdn.recon_loss.item())
                     logs["prior"].append(cdn.prior_kl.item())

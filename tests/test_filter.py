@@ -139,6 +139,19 @@ def test_a_message_budget_presses_only_above_it(tmp_path):
         assert "comm/expected_messages" in next(csv.reader(f))
 
 
+def test_a_lower_kl_weight_keeps_the_cognitions_further_from_the_prior():
+    obs = make_vec_env("navigation", 64, seed=123, n_agents=5).reset()
+    prior_kl = {}
+    for weight in (1.0, 0.01):
+        model = MACDPPO("MACDPolicy", nav(), n_steps=32, batch_size=128, n_epochs=4, learning_rate=3e-3, seed=0,
+                        cd_coef=1.0, cd_kl_weight=weight, **TINY)  # fmt: skip
+        model.learn(1024)
+        with th.no_grad():
+            obs_tensor, _ = model.policy.obs_to_tensor(obs)
+            prior_kl[weight] = float(model.policy.features_extractor.cdn(obs_tensor["obs"], obs_tensor["comm"]).prior_kl)
+    assert prior_kl[0.01] > 2 * prior_kl[1.0], prior_kl
+
+
 def test_tau_anneals_linearly_to_tau_final():
     model = MACDPPO("MACDPolicy", nav(4), n_steps=16, batch_size=64, n_epochs=1, tau_final=0.25, seed=0, **TINY)
     model.learn(64 * 4)
@@ -154,6 +167,7 @@ def test_tau_anneals_linearly_to_tau_final():
         dict(tau_final=0),
         dict(lagrange_lr=-0.1),
         dict(target_messages=0),
+        dict(cd_kl_weight=-0.5),
         dict(target_messages=2.0, target_kept_fraction=0.4),
     ],
 )

@@ -21,13 +21,13 @@ cells:
   - name: ep4_cov                    # ... and a training-only bonus of 0.5 x the fraction of landmarks covered, each
     algo_kwargs: {n_epochs: 4}       # step (the success bonus alone says nothing until all six are covered)
     coverage_bonus: 0.5
-  - name: ep4_detach                 # MACD-RL: ep4 with the edges' gradient kept off the cognitions (their
+  - name: ep4_detach_msg             # MACD-RL: ep4 with the edges' gradient kept off the cognitions (their
     methods: [macd]                  # posteriors collapsed onto the prior in base and ep4, and the filter with them)
-    algo_kwargs: {n_epochs: 4}
-    policy_kwargs: {detach_kl: true}
-  - name: ep4_detach_msg             # ... and a budget of 2.5 messages per agent instead of a kept fraction of 0.4
-    methods: [macd]                  # (never binding at N=3, where an agent has at most 2 others in range)
-    algo_kwargs: {n_epochs: 4, target_kept_fraction: null, target_messages: 2.5}
+    algo_kwargs: {n_epochs: 4, target_kept_fraction: null, target_messages: 2.5}  # and a budget of 2.5 messages
+    policy_kwargs: {detach_kl: true} # per agent, never binding at N=3 (at most 2 others in range)
+  - name: ep4_detach_msg_beta        # ... and the VAE's prior term weighted 0.1 (a beta-VAE), so that encoding the
+    methods: [macd]                  # observations pays
+    algo_kwargs: {n_epochs: 4, target_kept_fraction: null, target_messages: 2.5, cd_kl_weight: 0.1}
     policy_kwargs: {detach_kl: true}
   - name: ep4_cur60                  # ... (no coverage bonus) moving on to N=6 at 60% success at N=3 instead of 80%
     algo_kwargs: {n_epochs: 4}
@@ -38,3 +38,7 @@ cells:
   - name: ep4_lin1e3                 # ... (32 x 128) with a learning rate from 1e-3 decaying linearly to 0 at 4M
     algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3}  # steps (about 30 minutes of ep4)
     timesteps: 4000000
+  - name: ep4_detach                 # MACD-RL: ep4 with detach_kl alone (stopped after 7 minutes for the cell above;
+    methods: [macd]                  # resumes from its checkpoint)
+    algo_kwargs: {n_epochs: 4}
+    policy_kwargs: {detach_kl: true}
