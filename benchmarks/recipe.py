@@ -45,7 +45,7 @@ def run_summary(run_dir: pathlib.Path) -> dict | None:
         "best": best,
         "timesteps": int(record["timesteps"]),
         "minutes": float(record["wall_time_min"]),
-        "stopped_by": record.get("stopped_by", "running" if "final_evaluation" not in record else None),
+        "stopped_by": record.get("stopped_by", "unfinished" if "final_evaluation" not in record else None),
     }
 
 
@@ -61,7 +61,7 @@ def fmt_row(cell: str, method: str, s: dict | None) -> str:
         else "-"
     )
     rate = s["timesteps"] / (60 * s["minutes"]) if s["minutes"] else float("nan")
-    state = {"stop_success": "95% reached", "max_minutes": "30 min", None: "ended", "running": "running"}[s["stopped_by"]]
+    state = {"stop_success": "95% reached", "max_minutes": "30 min", None: "ended", "unfinished": "unfinished"}[s["stopped_by"]]
     return f"| {cell} | {LABEL[method]} | {hit} | {hit_steps} | {switch} | {best} | {rate:,.0f} | {state} |"
 
 
@@ -110,7 +110,7 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|",
     ]
     lines += [fmt_row(cell, method, s) for (cell, method), s in summaries.items()]
-    lines += ["", *verdict(summaries)]
+    lines += ["", *verdict(summaries), "", *cognition_table(cells)]
     lines += ["", "Recipes (each on top of the shipped config; `ep4` = 4 PPO epochs per rollout instead of 10):", ""]
     lines += [f"- `{c.name}`: {_describe(c.config)}" for c in cells if c.method == "macd"]
     text = "\n".join(lines)
@@ -120,6 +120,41 @@ def main() -> None:
         print(f"plot: {args.plot}")
     if not args.no_write:
         update_section("recipe", text)
+
+
+TB_KEYS = ("comm/kl_in_range_mean", "train/cd_kl", "train/cd_recon", "comm/kept_edge_fraction")
+
+
+def cognition_table(cells: list) -> list[str]:
+    """MACD-RL's cognitions and filter at the end of each run (TensorBoard), and the chosen model's kept fraction."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    lines = [
+        "**MACD-RL's cognitions at the end of each run** (last PPO update; TensorBoard): the in-range cognition",
+        "difference KL(q_i || q_j), the VAE's prior term KL(q || N(0, I)) and reconstruction, the kept fraction of",
+        "in-range edges in training (stochastic edges) and of the chosen model acting deterministically (100",
+        "validation episodes, `sweep_cell.json`).",
+        "",
+        "| recipe | steps | in-range KL | prior KL | reconstruction | kept (training) | kept (chosen model) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        if c.method != "macd" or not (c.run_dir / "tb").is_dir():
+            continue
+        last = {}
+        for folder in sorted((c.run_dir / "tb").iterdir()):
+            events = EventAccumulator(str(folder))
+            events.Reload()
+            for key in TB_KEYS:
+                if key in events.Tags()["scalars"]:
+                    last[key] = events.Scalars(key)[-1]
+        if len(last) < len(TB_KEYS):
+            continue
+        done = c.run_dir / "sweep_cell.json"
+        chosen = f"{json.loads(done.read_text())['chosen']['kept_fraction']:.2f}" if done.is_file() else "-"
+        values = " | ".join(f"{last[k].value:.4f}" if "kl" in k else f"{last[k].value:.2f}" for k in TB_KEYS)
+        lines.append(f"| {c.name} | {last[TB_KEYS[0]].step:,} | {values} | {chosen} |")
+    return lines
 
 
 def verdict(summaries: dict) -> list[str]:
