@@ -46,7 +46,8 @@ START = STORE / "start"
 MONO = {"edge_fn": "monotone", "kl_norm": True}
 LEGACY = {"edge_fn": "mlp", "kl_norm": False}
 #: every MACD-RL cell starts from these (the shipped configs hold the chosen default, target 0.4)
-NO_FILTER_COST = {"target_kept_fraction": None, "comm_coef": 0.0, "lagrange_lr": 0.5, "cost_through_kl": False}
+NO_FILTER_COST = {"target_kept_fraction": None, "target_messages": None, "comm_coef": 0.0, "lagrange_lr": 0.5,
+                  "cost_through_kl": False}  # fmt: skip
 #: the first cells ran before the update reused the rollout's edge noise (store_edge_noise=False)
 RESAMPLED = {"store_edge_noise": False}
 SETTINGS: dict[str, tuple[str, dict, dict]] = {
@@ -80,7 +81,8 @@ SCENARIOS: dict[str, tuple[str, dict, str, str | None, int]] = {
         "predator_prey_3v1_{m}.zip",
         300_000,
     ),
-    "scratch": ("navigation", {"n_agents": 6}, "navigation_{m}.yaml", None, 1_000_000),
+    # the stage-1 config as it was for the diagnosis (before the recipe study changed configs/navigation_macd.yaml)
+    "scratch": ("navigation", {"n_agents": 6}, "../sweeps/recipe_n6/navigation_{m}.yaml", None, 1_000_000),
 }
 TB_KEYS = (
     "comm/kept_edge_fraction",

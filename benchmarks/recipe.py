@@ -61,7 +61,9 @@ def fmt_row(cell: str, method: str, s: dict | None) -> str:
         else "-"
     )
     rate = s["timesteps"] / (60 * s["minutes"]) if s["minutes"] else float("nan")
-    state = {"stop_success": "95% reached", "max_minutes": "30 min", None: "ended", "unfinished": "unfinished"}[s["stopped_by"]]
+    state = {"stop_success": "95% reached", "max_minutes": "30 min", None: "ended", "unfinished": "unfinished"}[
+        s["stopped_by"]
+    ]
     return f"| {cell} | {LABEL[method]} | {hit} | {hit_steps} | {switch} | {best} | {rate:,.0f} | {state} |"
 
 
@@ -85,7 +87,8 @@ def plot(summaries: dict, path: pathlib.Path) -> None:
                xlim=(0, 31), ylim=(0, 101))  # fmt: skip
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("validation success (%)")
-    axes[1].legend(fontsize=8)
+    for ax in axes:
+        ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -111,8 +114,13 @@ def main() -> None:
     ]
     lines += [fmt_row(cell, method, s) for (cell, method), s in summaries.items()]
     lines += ["", *verdict(summaries), "", *cognition_table(cells)]
-    lines += ["", "Recipes (each on top of the shipped config; `ep4` = 4 PPO epochs per rollout instead of 10):", ""]
-    lines += [f"- `{c.name}`: {_describe(c.config)}" for c in cells if c.method == "macd"]
+    lines += [
+        "",
+        "Recipes (MACD-RL's settings; TRANSFER's are the same without the filter's; the starting point is the stage-1 config "
+        "before this study, `sb3_macd/sweeps/recipe_n6/`):",
+        "",
+    ]
+    lines += [f"- `{c.name}`: {_describe(c.config)} (MACD-RL)" for c in cells if c.method == "macd"]
     text = "\n".join(lines)
     print(text)
     if args.plot:
@@ -182,11 +190,22 @@ def verdict(summaries: dict) -> list[str]:
 
 
 def _describe(config: dict) -> str:
-    algo = config["algo_kwargs"]
-    return (
+    algo, policy = config["algo_kwargs"], config["policy_kwargs"]
+    text = (
         f"{config['n_envs']} envs x {algo['n_steps']} steps, minibatch {algo['batch_size']}, {algo['n_epochs']} epochs, "
         f"learning rate {algo['learning_rate']}, curriculum {config['curriculum']} at {config['curriculum_threshold']:.0%}"
     )
+    if config["coverage_bonus"]:
+        text += f", coverage bonus {config['coverage_bonus']}"
+    if algo.get("target_messages") is not None:
+        text += f", budget {algo['target_messages']} messages per agent"
+    elif algo.get("target_kept_fraction") is not None:
+        text += f", budget {algo['target_kept_fraction']} of the in-range edges"
+    if policy.get("detach_kl"):
+        text += ", detach_kl"
+    if algo.get("cd_kl_weight", 1.0) != 1.0:
+        text += f", VAE prior weight {algo['cd_kl_weight']}"
+    return text
 
 
 if __name__ == "__main__":

@@ -18,10 +18,12 @@ policy_kwargs:
   edge_fn: monotone
   edge_threshold: 1.0
   kl_norm: true
+  # The edges' gradient moves f only, never the cognitions (benchmarks/RESULTS.md, "The recipe").
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4  # the paper's Algorithm 1; twice the env-steps per second of 10 and sooner at 95% (RESULTS.md, "The recipe")
   learning_rate: 5.0e-4
   gamma: 0.99
   gae_lambda: 0.95
@@ -30,9 +32,14 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
+  # The VAE's prior term at 0.1 (a beta-VAE): at 1 every posterior collapsed onto the prior within 400k steps
+  # (prior KL 0.0003, in-range KL 0.0000), and the filter read numerical noise (RESULTS.md, "The recipe").
+  cd_kl_weight: 0.1
   ratio_mode: joint
-  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
-  target_kept_fraction: 0.4
+  # Communication budget: a Lagrange multiplier holds the expected messages per agent per step at most at 2.5
+  # (never binding at N=3, where an agent has at most 2 others in range; about 0.6 of the candidates at N=6).
+  target_kept_fraction: null
+  target_messages: 2.5
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000

@@ -16,7 +16,7 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4  # the paper's Algorithm 1; twice the env-steps per second of 10 and sooner at 95% (RESULTS.md, "The recipe")
   learning_rate: 5.0e-4
   gamma: 0.99
   gae_lambda: 0.95

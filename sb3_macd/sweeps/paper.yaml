@@ -4,8 +4,10 @@
 #   python evaluate.py --sweep runs/sweeps/paper --plot runs/sweeps/paper/curves.png
 # Each cell starts from the model its init_from cell chose (pick_episodes validation episodes; models/README.md).
 # The predator-prey chain is the recipe of the shipped models/predator_prey_*; navigation N=6 is the shipped
-# two-stage recipe (models/README.md) with today's filter from the start, so it needs no third stage; the larger
-# teams warm-start from the next smaller one (models/README.md says which of them are shipped).
+# two-stage recipe (models/README.md) with today's filter from the start, so it needs no third stage, and with
+# stage 1 as the recipe study left configs/navigation_<method>.yaml (4 epochs; MACD-RL: beta-VAE, detach_kl, a
+# message budget; benchmarks/RESULTS.md, "The recipe"), which the shipped N=6 models predate
+# (models/<name>.stage1.yaml); the larger teams warm-start from the next smaller one.
 name: paper
 methods: [macd, transfer]
 seeds: [0]

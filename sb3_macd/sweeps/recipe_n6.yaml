@@ -9,7 +9,7 @@ seeds: [0]
 pick_episodes: 100
 defaults:
   env: navigation
-  config: navigation_{method}.yaml   # the shipped stage-1 recipe: 32 envs x 128 steps, minibatch 1024, 10 epochs
+  config: recipe_n6/navigation_{method}.yaml  # the stage-1 recipe before this study: 32 envs x 128 steps, minibatch 1024, 10 epochs
   timesteps: 20000000                # never reached: the run ends at 95% or after 30 minutes
   stop_success: 0.95
   max_minutes: 30

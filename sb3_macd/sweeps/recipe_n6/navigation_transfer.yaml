@@ -1,0 +1,36 @@
+# The stage-1 recipe of navigation N=6, method "transfer", as it was before the recipe study (sweeps/recipe_n6.yaml):
+# the study's starting point, kept so that its cells keep their configs. The shipped config is configs/navigation_transfer.yaml.
+env: navigation
+env_kwargs:
+  n_agents: 6
+method: transfer
+seed: 0
+n_envs: 32
+total_timesteps: 8000000
+policy_kwargs:
+  hidden_dim: 64
+  cognition_dim: 16
+  n_heads: 4
+  n_hops: 2
+  tau: 1.0
+algo_kwargs:
+  n_steps: 128
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 5.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  cd_coef: 0.05
+  ratio_mode: joint
+eval_freq: 100000
+eval_episodes: 50
+checkpoint_freq: 250000
+curriculum: [3, 6]  # TRANSFER-style: N=3 until 80% evaluation success, then N=6
+curriculum_threshold: 0.8
+normalize_reward: true
+success_bonus: 10.0
+torch_threads: 2
