@@ -31,7 +31,7 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from results_md import machine, publish  # noqa: E402
+from results_md import machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_episodes, welch_mark  # noqa: E402
 from sb3_macd.training import load_config, train  # noqa: E402
@@ -121,19 +121,6 @@ def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int
     return config, init
 
 
-def read_tensorboard(run_dir: pathlib.Path) -> dict[str, list[list[float]]]:
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    curves: dict[str, list[list[float]]] = {}
-    for events in sorted((run_dir / "tb").glob("run_*")):
-        acc = EventAccumulator(str(events))
-        acc.Reload()
-        for key in TB_KEYS:
-            if key in acc.Tags()["scalars"]:
-                curves.setdefault(key, []).extend([e.step, round(e.value, 5)] for e in acc.Scalars(key))
-    return curves
-
-
 #: cognition differences at which f's margin is reported
 PROFILE_KL = (0.0, 0.01, 0.1, 1.0, 10.0, 1000.0)
 
@@ -187,7 +174,7 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
         "machine": machine(),
         "summary": result.summary(),
         "episodes": result.to_json()["episodes"],
-        "curves": read_tensorboard(run_dir),
+        "curves": read_tensorboard(run_dir, TB_KEYS),
         "edge_map": edge_map_profile(model),
     }
     STORE.mkdir(parents=True, exist_ok=True)

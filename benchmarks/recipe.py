@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import pathlib
 
-from results_md import benchmark_parser, machine, update_section
+from results_md import benchmark_parser, machine, read_tensorboard, update_section
 
 from sb3_macd.experiments import load_sweep
 
@@ -135,8 +135,6 @@ TB_KEYS = ("comm/kl_in_range_mean", "train/cd_kl", "train/cd_recon", "comm/kept_
 
 def cognition_table(cells: list) -> list[str]:
     """MACD-RL's cognitions and filter at the end of each run (TensorBoard), and the chosen model's kept fraction."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
     lines = [
         "**MACD-RL's cognitions at the end of each run** (last PPO update; TensorBoard): the in-range cognition",
         "difference KL(q_i || q_j), the VAE's prior term KL(q || N(0, I)) and reconstruction, the kept fraction of",
@@ -149,19 +147,13 @@ def cognition_table(cells: list) -> list[str]:
     for c in cells:
         if c.method != "macd" or not (c.run_dir / "tb").is_dir():
             continue
-        last = {}
-        for folder in sorted((c.run_dir / "tb").iterdir()):
-            events = EventAccumulator(str(folder))
-            events.Reload()
-            for key in TB_KEYS:
-                if key in events.Tags()["scalars"]:
-                    last[key] = events.Scalars(key)[-1]
+        last = {key: curve[-1] for key, curve in read_tensorboard(c.run_dir, TB_KEYS).items()}  # [step, value]
         if len(last) < len(TB_KEYS):
             continue
         done = c.run_dir / "sweep_cell.json"
         chosen = f"{json.loads(done.read_text())['chosen']['kept_fraction']:.2f}" if done.is_file() else "-"
-        values = " | ".join(f"{last[k].value:.4f}" if "kl" in k else f"{last[k].value:.2f}" for k in TB_KEYS)
-        lines.append(f"| {c.name} | {last[TB_KEYS[0]].step:,} | {values} | {chosen} |")
+        values = " | ".join(f"{last[k][1]:.4f}" if "kl" in k else f"{last[k][1]:.2f}" for k in TB_KEYS)
+        lines.append(f"| {c.name} | {last[TB_KEYS[0]][0]:,} | {values} | {chosen} |")
     return lines
 
 

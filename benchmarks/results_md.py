@@ -44,3 +44,17 @@ def publish(name: str, lines: list[str], write: bool = True) -> None:
     print(text)
     if write:
         update_section(name, text)
+
+
+def read_tensorboard(run_dir: pathlib.Path, keys: tuple[str, ...]) -> dict[str, list[list[float]]]:
+    """``[step, value]`` pairs of each of ``keys`` in a run folder's TensorBoard logs (``tb/run_*``, in order)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    curves: dict[str, list[list[float]]] = {}
+    for events in sorted((run_dir / "tb").glob("run_*")):
+        acc = EventAccumulator(str(events))
+        acc.Reload()
+        for key in keys:
+            if key in acc.Tags()["scalars"]:
+                curves.setdefault(key, []).extend([e.step, round(e.value, 5)] for e in acc.Scalars(key))
+    return curves

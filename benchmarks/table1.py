@@ -41,14 +41,12 @@ def model_for(n: int, method: str, wip: pathlib.Path | None) -> tuple[pathlib.Pa
         from sb3_macd.runs import read_run_state
 
         state = read_run_state(path)
-        done = run / "sweep_cell.json"
-        source = json.loads(done.read_text())["init_from"] if done.is_file() else None
-        start = _chain_minutes(run, source)
-        return path, f"in training: {state['timesteps'] / 1e6:.2f}M steps", start + float(state["wall_time_min"])
+        minutes = _chain_minutes(run) + float(state["wall_time_min"])
+        return path, f"in training: {state['timesteps'] / 1e6:.2f}M steps", minutes
     return None, "not trained", None
 
 
-def _chain_minutes(run: pathlib.Path, source: str | None) -> float:
+def _chain_minutes(run: pathlib.Path) -> float:
     """Minutes of the stages before ``run``: the shipped N=6 model's and any earlier cell's of the chain."""
     config = json.loads((run.parent / "cells.json").read_text())
     cell = next(c for c in config if pathlib.Path(c["run_dir"]).name == run.name)
@@ -56,7 +54,7 @@ def _chain_minutes(run: pathlib.Path, source: str | None) -> float:
     if parent:
         parent_run = run.parent / parent
         record = json.loads((parent_run / "sweep_cell.json").read_text())
-        return _chain_minutes(parent_run, record.get("init_from")) + float(record["result"]["wall_time_min"])
+        return _chain_minutes(parent_run) + float(record["result"]["wall_time_min"])
     init = cell.get("init_file")
     record = (ROOT / init).with_suffix(".train.json") if init else None
     return float(json.loads(record.read_text())["wall_time_min"]) if record and record.is_file() else 0.0

@@ -191,7 +191,6 @@ class MACDPPO(PPO):
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
         clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
         use_cd = policy.comm_mode == "cdn" and self.cd_coef > 0
-        budget = self.target_kept_fraction is not None or self.target_messages is not None
         cost = self.comm_coef + (self.lagrange_multiplier if self.target_kept_fraction is not None else 0.0)
         message_cost = self.lagrange_multiplier / self.target_messages if self.target_messages is not None else 0.0
         tau = self._anneal_tau()
@@ -210,22 +209,7 @@ class MACDPPO(PPO):
         )
 
         logs: dict[str, list[float]] = {
-            k: []
-            for k in (
-                "entropy",
-                "pg",
-                "value",
-                "clip",
-                "cd",
-                "recon",
-                "prior",
-                "kept",
-                "degree",
-                "p_keep",
-                "p_messages",
-                "kl",
-                "kl_med",
-            )  # fmt: skip
+            k: [] for k in "entropy pg value clip cd recon prior kept degree p_keep p_messages kl kl_med".split()
         }
         approx_kl_divs: list[float] = []
         continue_training = True
@@ -330,13 +314,15 @@ class MACDPPO(PPO):
             if cdn_module.kl_norm:
                 record("comm/kl_scale", cdn_module.kl_scale.item())
             record("comm/tau", tau)
-            record("comm/expected_messages", float(np.mean(logs["p_messages"])))
+            mean_messages = float(np.mean(logs["p_messages"]))
+            record("comm/expected_messages", mean_messages)
+            violation = None  # of the budget, in its own units: a fraction, or messages relative to their target
             if self.target_kept_fraction is not None:
-                step = self.lagrange_lr * (expected_kept - self.target_kept_fraction)
+                violation = expected_kept - self.target_kept_fraction
             elif self.target_messages is not None:
-                step = self.lagrange_lr * (float(np.mean(logs["p_messages"])) - self.target_messages) / self.target_messages
-            if budget:
-                self.lagrange_multiplier = max(0.0, self.lagrange_multiplier + step)
+                violation = (mean_messages - self.target_messages) / self.target_messages
+            if violation is not None:
+                self.lagrange_multiplier = max(0.0, self.lagrange_multiplier + self.lagrange_lr * violation)
                 record("comm/lagrange_multiplier", self.lagrange_multiplier)
         record("train/n_updates", self._n_updates, exclude="tensorboard")
         record("train/clip_range", clip_range)
