@@ -390,6 +390,48 @@ def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device:
         raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
 
 
+def resume_model(
+    config: dict[str, Any], resume: Any, env: Any, run_dir: pathlib.Path, device: str, verbose: int, trusted: bool
+) -> MACDPPO:
+    """Load ``resume`` to continue with the config's hyperparameters, not the checkpoint's (as rl-zoo3 does).
+
+    PPO's and MACDPPO's settings (``n_epochs``, ``batch_size``, ``cd_kl_weight``, the budget, ...), the schedules
+    and the policy kwargs all come from the config, so that a resumed run trains as its ``config.yaml`` says; the
+    weights, optimizer state, timestep count and Lagrange multiplier come from the checkpoint. Policy kwargs that
+    change the network's shape are refused with a ``ValueError``.
+    """
+    from sb3_macd.serialization import read_data
+
+    algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
+    policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
+    _check_kwargs(algo_kwargs, policy_kwargs)
+    try:  # the checks a new model makes, without building one
+        MACDPPO("MACDPolicy", env, policy_kwargs=policy_kwargs, _init_setup_model=False, **algo_kwargs)
+    except (TypeError, AssertionError, ValueError) as error:
+        raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
+    settings = {k: v for k, v in algo_kwargs.items() if k not in ("learning_rate", "clip_range", "clip_range_vf")}
+    saved = read_data(resume).get("policy_kwargs")
+    saved = dict(saved) if isinstance(saved, dict) else {}
+    changed = {**saved, **policy_kwargs}  # what the config leaves out stays as saved
+    objects = {"policy_kwargs": changed} if changed != saved else {}
+    try:
+        model = MACDPPO.load(
+            resume,
+            env=env,
+            device=device,
+            trusted=trusted,
+            custom_objects=objects,
+            tensorboard_log=str(run_dir / "tb"),
+            verbose=verbose,
+            **settings,
+        )
+    except RuntimeError as error:  # the saved weights do not fit the network these policy kwargs build
+        first = str(error).splitlines()[0]
+        raise ValueError(f"{resume}: its weights do not fit the config's policy_kwargs ({first})") from None
+    apply_schedules(model, config)
+    return model
+
+
 def _check_kwargs(algo_kwargs: dict[str, Any], policy_kwargs: dict[str, Any]) -> None:
     """Unknown algo_kwargs / policy_kwargs names, with the accepted ones."""
     from stable_baselines3 import PPO
@@ -463,7 +505,8 @@ def train(
     :class:`TrainingInterrupted`. Every input is checked, and the first model built, before anything is
     written; see :mod:`sb3_macd.runs` for what the run folder guarantees.
 
-    :param resume: a checkpoint to continue: timestep count, optimizer state, normaliser, curriculum stage
+    :param resume: a checkpoint to continue: weights, timestep count, optimizer state, normaliser, curriculum
+        stage; the hyperparameters are the config's (:func:`resume_model`)
     :param init_from: a model (any team size, same observation width) whose weights start this run
     :param device: torch device
     :param verbose: SB3 verbosity
@@ -515,10 +558,7 @@ def train(
     env = stage_env(stage, reward_stats)
     runs.check_memory({**config, "env_kwargs": stage_kwargs(config, largest)}, env.observation_space["obs"].shape[-1])
     if resume is not None:
-        model = MACDPPO.load(
-            resume, env=env, tensorboard_log=str(run_dir / "tb"), device=device, verbose=verbose, trusted=trusted
-        )
-        apply_schedules(model, config)
+        model = resume_model(config, resume, env, run_dir, device=device, verbose=verbose, trusted=trusted)
         model.tensorboard_purge_step = model.num_timesteps  # the killed segment's later events are dropped
         if run_state.get("timesteps", model.num_timesteps) != model.num_timesteps:
             raise ValueError(f"{resume}: its run state ({run_state['timesteps']} steps) does not match its model")

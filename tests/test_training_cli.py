@@ -273,3 +273,29 @@ def test_every_shipped_model_loads_acts_and_has_its_companion_files(path):
     assert actions.shape == (2, env.observation_space["obs"].shape[0])
     record = json.loads(path.with_suffix(".eval.json").read_text())[0]
     assert record["summary"]["episodes"] == 100
+
+
+def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
+    from sb3_macd.training import train
+
+    out = tmp_path / "run"
+    train_tiny(tiny_config, out)
+    checkpoint = sorted((out / "checkpoints").glob("ckpt_*.zip"))[0]
+    config = yaml.safe_load((out / "config.yaml").read_text())
+    config["algo_kwargs"].update(n_epochs=2, batch_size=16, cd_kl_weight=0.5)
+    config["policy_kwargs"]["detach_kl"] = True
+    config["total_timesteps"] = 384
+    train(config, out, resume=checkpoint, progress=False)
+    resumed = MACDPPO.load(out / "model.zip")
+    assert (resumed.n_epochs, resumed.batch_size, resumed.cd_kl_weight) == (2, 16, 0.5)
+    assert resumed.policy_kwargs["detach_kl"] and resumed.policy_kwargs["hidden_dim"] == 16
+
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    config["policy_kwargs"]["hidden_dim"] = 32  # another network: the checkpoint's weights cannot continue in it
+    with pytest.raises(ValueError, match="weights do not fit the config's policy_kwargs"):
+        train(config, out, resume=checkpoint, progress=False)
+    config["policy_kwargs"]["hidden_dim"] = 16
+    config["algo_kwargs"]["cd_kl_weight"] = -1.0
+    with pytest.raises(ValueError, match="cd_kl_weight must be >= 0"):
+        train(config, out, resume=checkpoint, progress=False)
+    assert before == {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}

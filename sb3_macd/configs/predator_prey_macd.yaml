@@ -20,6 +20,8 @@ policy_kwargs:
   edge_fn: monotone
   edge_threshold: 1.0
   kl_norm: true
+  # The edges' gradient moves f only, never the cognitions (benchmarks/RESULTS.md, "The recipe").
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -32,6 +34,9 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
+  # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapsed onto
+  # the prior and the 3v1 model's filter dropped every edge (benchmarks/RESULTS.md, "The recipe").
+  cd_kl_weight: 0.1
   ratio_mode: joint
   # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
   target_kept_fraction: 0.4

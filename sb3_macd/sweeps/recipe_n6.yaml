@@ -33,10 +33,24 @@ cells:
     algo_kwargs: {n_epochs: 4}
     curriculum_threshold: 0.6
   - name: ep4_roll64                 # ... (80%) with 64 envs x 64 steps and a minibatch of 2048
+    methods: [transfer]              # (MACD-RL: on its fixed recipe, the cell below)
     n_envs: 64
     algo_kwargs: {n_epochs: 4, n_steps: 64, batch_size: 2048}
+  - name: beta_roll64                # MACD-RL: ep4_detach_msg_beta with 64 envs x 64 steps and a minibatch of 2048
+    methods: [macd]
+    n_envs: 64
+    algo_kwargs: {n_epochs: 4, n_steps: 64, batch_size: 2048, target_kept_fraction: null, target_messages: 2.5,
+                  cd_kl_weight: 0.1}
+    policy_kwargs: {detach_kl: true}
   - name: ep4_lin1e3                 # ... (32 x 128) with a learning rate from 1e-3 decaying linearly to 0 at 4M
-    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3}  # steps (about 30 minutes of ep4)
+    methods: [transfer]              # steps (about 30 minutes of ep4)
+    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3}
+    timesteps: 4000000
+  - name: beta_lin1e3                # MACD-RL: ep4_detach_msg_beta with that learning rate
+    methods: [macd]
+    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3, target_kept_fraction: null, target_messages: 2.5,
+                  cd_kl_weight: 0.1}
+    policy_kwargs: {detach_kl: true}
     timesteps: 4000000
   - name: ep4_detach                 # MACD-RL: ep4 with detach_kl alone (stopped after 7 minutes for the cell above;
     methods: [macd]                  # resumes from its checkpoint)
