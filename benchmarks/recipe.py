@@ -116,11 +116,18 @@ def main() -> None:
     lines += ["", *verdict(summaries), "", *cognition_table(cells)]
     lines += [
         "",
-        "Recipes (MACD-RL's settings; TRANSFER's are the same without the filter's; the starting point is the stage-1 config "
+        "Recipes (MACD-RL's settings where a recipe has both methods; TRANSFER's are the same without the filter's; the "
+        "starting point is the stage-1 config "
         "before this study, `sb3_macd/sweeps/recipe_n6/`):",
         "",
     ]
-    lines += [f"- `{c.name}`: {_describe(c.config)} (MACD-RL)" for c in cells if c.method == "macd"]
+    recipes: dict[str, list] = {}
+    for c in cells:
+        recipes.setdefault(c.name, []).append(c)
+    for name, group in recipes.items():
+        shown = next((c for c in group if c.method == "macd"), group[0])
+        only = f" ({LABEL[group[0].method]} only)" if len(group) == 1 else ""
+        lines.append(f"- `{name}`: {_describe(shown.config)}{only}")
     text = "\n".join(lines)
     print(text)
     if args.plot:
