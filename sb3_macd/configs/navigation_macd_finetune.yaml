@@ -25,7 +25,7 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4  # as navigation_<method>.yaml (RESULTS.md, "The recipe"); the shipped N=6 models' stages 2-3 ran 10
   learning_rate: lin_3.0e-4
   gamma: 0.97
   gae_lambda: 0.95
