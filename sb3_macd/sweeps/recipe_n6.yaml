@@ -52,6 +52,16 @@ cells:
                   cd_kl_weight: 0.1}
     policy_kwargs: {detach_kl: true}
     timesteps: 4000000
+  - name: ep4_lin1e3_6m              # ... the same learning rate decaying to 0 at 6M steps instead of 4M (the 4M runs
+    methods: [transfer]              # ended at 18 minutes, still learning)
+    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3}
+    timesteps: 6000000
+  - name: beta_lin1e3_6m             # MACD-RL: the same on its fixed recipe
+    methods: [macd]
+    algo_kwargs: {n_epochs: 4, learning_rate: lin_1.0e-3, target_kept_fraction: null, target_messages: 2.5,
+                  cd_kl_weight: 0.1}
+    policy_kwargs: {detach_kl: true}
+    timesteps: 6000000
   - name: ep4_detach                 # MACD-RL: ep4 with detach_kl alone (stopped after 7 minutes for the cell above;
     methods: [macd]                  # resumes from its checkpoint)
     algo_kwargs: {n_epochs: 4}
