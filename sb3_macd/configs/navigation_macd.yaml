@@ -6,7 +6,7 @@ env_kwargs:
 method: macd
 seed: 0
 n_envs: 32
-total_timesteps: 8000000
+total_timesteps: 6000000  # the learning rate reaches 0 here (the schedule is over this budget)
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
@@ -24,7 +24,9 @@ algo_kwargs:
   n_steps: 128
   batch_size: 1024
   n_epochs: 4  # the paper's Algorithm 1; twice the env-steps per second of 10 and sooner at 95% (RESULTS.md, "The recipe")
-  learning_rate: 5.0e-4
+  # 1e-3 decaying linearly to 0 over the run: within 30 minutes, 94% (TRANSFER) and 82% (MACD-RL) at N=6, against 56%
+  # and 60% with a constant 5e-4 (RESULTS.md, "The recipe")
+  learning_rate: lin_1.0e-3
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2

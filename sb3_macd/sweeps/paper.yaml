@@ -5,8 +5,9 @@
 # Each cell starts from the model its init_from cell chose (pick_episodes validation episodes; models/README.md).
 # The predator-prey chain is the recipe of the shipped models/predator_prey_*; navigation N=6 is the shipped
 # two-stage recipe (models/README.md) with today's filter from the start, so it needs no third stage, and with
-# stage 1 as the recipe study left configs/navigation_<method>.yaml (4 epochs; MACD-RL: beta-VAE, detach_kl, a
-# message budget; benchmarks/RESULTS.md, "The recipe"), which the shipped N=6 models predate
+# stage 1 as the recipe study left configs/navigation_<method>.yaml (4 epochs, learning rate 1e-3 decaying to 0 over
+# 6M steps; MACD-RL: beta-VAE, detach_kl, a message budget; benchmarks/RESULTS.md, "The recipe"), which the shipped
+# N=6 models predate
 # (models/<name>.stage1.yaml); the larger teams warm-start from the next smaller one.
 name: paper
 methods: [macd, transfer]
@@ -17,7 +18,7 @@ cells:
   - name: nav6_stage1         # curriculum 3 -> 6 (stage 2 only is a table row: a stage of a chain)
     env: navigation
     config: navigation_{method}.yaml
-    timesteps: 8000000
+    timesteps: 6000000
   - name: nav6
     env: navigation
     team: 6
