@@ -17,6 +17,7 @@ policy_kwargs:
   edge_fn: monotone
   edge_threshold: 1.0
   kl_norm: true
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -29,6 +30,7 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
+  cd_kl_weight: 0.1
   ratio_mode: joint
   target_kept_fraction: 0.4
   lagrange_lr: 0.5
@@ -38,6 +40,8 @@ eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.9
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 0.0
 coverage_bonus: 0.0

@@ -24,7 +24,7 @@ algo_kwargs:
   n_steps: 128
   batch_size: 1024
   n_epochs: 4  # the paper's Algorithm 1; twice the env-steps per second of 10 and sooner at 95% (RESULTS.md, "The recipe")
-  # 1e-3 decaying linearly to 0 over the run: within 30 minutes, 94% (TRANSFER) and 82% (MACD-RL) at N=6, against 56%
+  # 1e-3 decaying linearly to 0 over the run: within 30 minutes, 94% (TRANSFER) and 84% (MACD-RL) at N=6, against 56%
   # and 60% with a constant 5e-4 (RESULTS.md, "The recipe")
   learning_rate: lin_1.0e-3
   gamma: 0.99
