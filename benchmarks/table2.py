@@ -111,7 +111,9 @@ def main() -> None:
             "**The shipped models, default prey** (`prey_policy=flee`: flees the predators' inverse-square "
             "weighted mass, speed 1.3 against the predators' 1.0, sees everything, 10% random moves). Chain: 3v1 "
             "from scratch, then 5v2, 7v2, 7v4 each warm-started from the previous team's shipped model, 600k steps "
-            "each, `predator_prey_<method>.yaml` (models/README.md).",
+            "each, `predator_prey_<method>.yaml` (models/README.md). The 3v1 MACD-RL model was since retrained "
+            "with the beta-VAE and `detach_kl` of the recipe study; the 5v2 MACD-RL model and the 3v1 evading-prey "
+            "fine-tune below started from the earlier 3v1 model, whose cognitions had collapsed.",
             table(shipped, args.episodes),
             "**The same models zero-shot against the evading prey** (`prey_policy=evade`: takes the move that "
             "leaves the nearest predator farthest away 3 steps ahead, running for the gaps).",

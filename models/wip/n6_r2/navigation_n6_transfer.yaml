@@ -1,10 +1,10 @@
 env: navigation
 env_kwargs:
-  n_agents: 15
+  n_agents: 6
 method: transfer
 seed: 0
 n_envs: 32
-total_timesteps: 3000000
+total_timesteps: 3500000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
@@ -14,7 +14,7 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4
   learning_rate: lin_3.0e-4
   gamma: 0.97
   gae_lambda: 0.95
@@ -24,12 +24,13 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   ratio_mode: joint
-  target_kept_fraction: 0.4
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.8
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 10.0
 coverage_bonus: 0.0
