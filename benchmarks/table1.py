@@ -60,6 +60,19 @@ def _chain_minutes(run: pathlib.Path) -> float:
     return float(json.loads(record.read_text())["wall_time_min"]) if record and record.is_file() else 0.0
 
 
+def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
+    """The N=6 models the Table I chain starts from (``models/wip/n6_r2``), on the evaluation seeds."""
+    entries, minutes = [], []
+    for method in METHODS:
+        path = ROOT / "models" / "wip" / "n6_r2" / f"navigation_n6_{method}.zip"
+        if not path.is_file():
+            return [], {}
+        result = evaluate_saved_model(path, episodes, EVAL_SEED, name=method, n_agents=6)[0]
+        entries.append({"env": "navigation", "team": "6", "method": method, "seed": 0, "result": result})
+        minutes.append(f"{json.loads(path.with_suffix('.train.json').read_text())['wall_time_min']:.0f}")
+    return entries, {6: f" {' / '.join(minutes)} |"}
+
+
 def table(entries: list[dict], extra: dict[int, str], header_extra: str) -> str:
     _, text = paper_tables(entries, "markdown", titles=False)
     lines = text.splitlines()
@@ -96,6 +109,7 @@ def main() -> None:
         extra_trained[n] = paper + f" {' / '.join(what)} | {' / '.join(minutes)} |"
         extra_zero[n] = paper
         print(f"N={n}: {what}")
+    start, extra_start = chain_start(args.episodes)
     paper_cols = " paper MACD-RL success % / steps | paper TRANSFER success % / steps | full information success % / steps |"
     how = (
         f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
@@ -110,10 +124,14 @@ def main() -> None:
             "## Table I: cooperative navigation (`benchmarks/table1.py`)",
             how,
             "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1.yaml`, a chain "
-            "N=6 -> 15 -> 20 -> 29 with `navigation_<method>_finetune.yaml`, the same for both methods).",
+            "N=6 -> 15 -> 20 -> 29 with `navigation_<method>_finetune.yaml`, the same for both methods, from the "
+            "N=6 models of `models/wip/n6_r2/`, below).",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",
+            "**The chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 minutes, "
+            "stage 2 3.5M steps; not shipped: worse than the shipped N=6 models on validation).",
+            table(start, extra_start, " minutes MACD-RL / TRANSFER |") if start else "(not trained)",
             "**The shipped N=6 models zero-shot at each N.**",
             table(zero_shot, extra_zero, paper_cols),
         ]
