@@ -406,10 +406,12 @@ def resume_model(
     policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
     _check_kwargs(algo_kwargs, policy_kwargs)
     try:  # the checks a new model makes, without building one
-        MACDPPO("MACDPolicy", env, policy_kwargs=policy_kwargs, _init_setup_model=False, **algo_kwargs)
+        probe = MACDPPO("MACDPolicy", env, policy_kwargs=policy_kwargs, _init_setup_model=False, **algo_kwargs)
     except (TypeError, AssertionError, ValueError) as error:
         raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
-    settings = {k: v for k, v in algo_kwargs.items() if k not in ("learning_rate", "clip_range", "clip_range_vf")}
+    # Every hyperparameter as a new model from this config would have it (defaults for what the config leaves out);
+    # the schedules are set by apply_schedules, the rollout buffer's class is the checkpoint's.
+    settings = {name: getattr(probe, name) for name in _hyperparameter_names() if hasattr(probe, name)}
     saved = read_data(resume).get("policy_kwargs")
     saved = dict(saved) if isinstance(saved, dict) else {}
     changed = {**saved, **policy_kwargs}  # what the config leaves out stays as saved
@@ -432,14 +434,25 @@ def resume_model(
     return model
 
 
-def _check_kwargs(algo_kwargs: dict[str, Any], policy_kwargs: dict[str, Any]) -> None:
-    """Unknown algo_kwargs / policy_kwargs names, with the accepted ones."""
+def _algo_kwarg_names() -> set[str]:
+    """What a config's ``algo_kwargs`` may hold: MACDPPO's and PPO's arguments."""
     from stable_baselines3 import PPO
 
+    names = set(inspect.signature(MACDPPO.__init__).parameters) | set(inspect.signature(PPO.__init__).parameters)
+    return names - {"self", "policy", "env", "kwargs", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device"}
+
+
+def _hyperparameter_names() -> set[str]:
+    """The algo kwargs a resume sets on the loaded model (the schedules are set by ``apply_schedules``)."""
+    schedules = {"learning_rate", "clip_range", "clip_range_vf"}
+    return _algo_kwarg_names() - schedules - {"rollout_buffer_class", "rollout_buffer_kwargs", "_init_setup_model"}
+
+
+def _check_kwargs(algo_kwargs: dict[str, Any], policy_kwargs: dict[str, Any]) -> None:
+    """Unknown algo_kwargs / policy_kwargs names, with the accepted ones."""
     from sb3_macd.policies import MACDFeaturesExtractor, MACDPolicy
 
-    algo_names = set(inspect.signature(MACDPPO.__init__).parameters) | set(inspect.signature(PPO.__init__).parameters)
-    algo_names -= {"self", "policy", "env", "kwargs", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device"}
+    algo_names = _algo_kwarg_names()
     unknown = sorted(set(algo_kwargs) - algo_names)
     if unknown:
         raise ValueError(f"unknown algo_kwargs {unknown}; accepted: {sorted(algo_names)}")

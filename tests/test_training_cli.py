@@ -299,3 +299,7 @@ def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
     with pytest.raises(ValueError, match="cd_kl_weight must be >= 0"):
         train(config, out, resume=checkpoint, progress=False)
     assert before == {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    del config["algo_kwargs"]["cd_kl_weight"]  # left out of the config: the default, not the checkpoint's 0.5
+    train(config, out, resume=checkpoint, progress=False)
+    assert MACDPPO.load(out / "model.zip").cd_kl_weight == 1.0
