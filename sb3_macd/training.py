@@ -12,6 +12,7 @@ A run folder holds::
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import inspect
 import json
@@ -19,6 +20,7 @@ import os
 import pathlib
 import time
 from collections import deque
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -381,11 +383,24 @@ def _read_best(run_dir: pathlib.Path) -> dict[str, Any] | None:
 
 
 def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
+    algo_kwargs, policy_kwargs = _config_kwargs(config)
+    with _kwargs_errors():
+        return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
+
+
+def _config_kwargs(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The config's MACDPPO and policy kwargs (schedules parsed, the method's comm mode), names checked."""
     algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
     policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
     _check_kwargs(algo_kwargs, policy_kwargs)
+    return algo_kwargs, policy_kwargs
+
+
+@contextlib.contextmanager
+def _kwargs_errors() -> Iterator[None]:
+    """A bad value in algo_kwargs / policy_kwargs as one ``ValueError`` line."""
     try:
-        return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
+        yield
     except (TypeError, AssertionError, ValueError) as error:
         raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
 
@@ -402,13 +417,9 @@ def resume_model(
     """
     from sb3_macd.serialization import read_data
 
-    algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
-    policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
-    _check_kwargs(algo_kwargs, policy_kwargs)
-    try:  # the checks a new model makes, without building one
+    algo_kwargs, policy_kwargs = _config_kwargs(config)
+    with _kwargs_errors():  # the checks a new model makes, without building one
         probe = MACDPPO("MACDPolicy", env, policy_kwargs=policy_kwargs, _init_setup_model=False, **algo_kwargs)
-    except (TypeError, AssertionError, ValueError) as error:
-        raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
     # Every hyperparameter as a new model from this config would have it (defaults for what the config leaves out);
     # the schedules are set by apply_schedules, the rollout buffer's class is the checkpoint's.
     settings = {name: getattr(probe, name) for name in _hyperparameter_names() if hasattr(probe, name)}
