@@ -73,6 +73,30 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
     return entries, {6: f" {' / '.join(minutes)} |"}
 
 
+def other_sizes(episodes: int) -> str:
+    """Every shipped N >= 15 pair run at the other team sizes: does the filter still filter, and at what cost?"""
+    from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, welch_mark
+
+    lines = [
+        "| trained at N | run at N | MACD-RL success % | MACD-RL steps | MACD-RL kept | TRANSFER success % "
+        "| TRANSFER steps | MACD-RL vs TRANSFER |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for trained in TEAMS[1:]:
+        paths = [ROOT / "models" / f"navigation_n{trained}_{m}.zip" for m in METHODS]
+        if not all(p.is_file() for p in paths):
+            continue
+        for n in (m for m in TEAMS if m != trained):
+            macd, transfer = (evaluate_saved_model(p, episodes, EVAL_SEED, n_agents=n)[0] for p in paths)
+            marks = " ".join(welch_mark(getattr(macd, k), getattr(transfer, k), HIGHER_IS_BETTER[k]) for k in METRICS)
+            a, b = macd.summary(), transfer.summary()
+            lines.append(
+                f"| {trained} | {n} | {a['success_mean']:.1f} | {a['steps_mean']:.2f} | {a['kept_fraction']:.2f} "
+                f"| {b['success_mean']:.1f} | {b['steps_mean']:.2f} | {marks} |"
+            )
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 def table(entries: list[dict], extra: dict[int, str], header_extra: str) -> str:
     _, text = paper_tables(entries, "markdown", titles=False)
     lines = text.splitlines()
@@ -110,6 +134,7 @@ def main() -> None:
         extra_zero[n] = paper
         print(f"N={n}: {what}")
     start, extra_start = chain_start(args.episodes)
+    others = other_sizes(args.episodes)
     paper_cols = " paper MACD-RL success % / steps | paper TRANSFER success % / steps | full information success % / steps |"
     how = (
         f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
@@ -135,6 +160,15 @@ def main() -> None:
             "**The shipped N=6 models zero-shot at each N.**",
             table(zero_shot, extra_zero, paper_cols),
         ]
+        + (
+            [
+                "**The shipped N >= 15 models at the other team sizes** (kept: messages over in-range candidates, "
+                "the filter's kept fraction; TRANSFER keeps 1.00).",
+                others,
+            ]
+            if others
+            else []
+        )
     )
     print(body)
     if not args.no_write:

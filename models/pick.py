@@ -8,6 +8,8 @@ from training and from the evaluation seeds of the tables), then the fewest step
 ``<name>.yaml`` (the run's config), ``<name>.train.json``, ``<name>.evaluations.jsonl`` and ``<name>.best.json``
 (which candidate, and the others' scores). ``--stages`` takes the ``train.json`` records of earlier stages: the
 shipped ``train.json`` then adds up the stages' timesteps (up to the chosen model) and minutes (whole runs).
+A finished sweep cell (``sweep_cell.json``, ``python train.py --sweep``) already chose by this rule: its choice is
+reused when it was made on as many validation episodes.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import json
 import pathlib
 import shutil
 
+from sb3_macd.experiments import DONE_FILE
 from sb3_macd.training import VALIDATION_SEED, choose_model
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -29,7 +32,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     args = parser.parse_args()
-    best, scores = choose_model(args.run, args.episodes)
+    best, scores = _sweep_choice(args.run, args.episodes) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
@@ -51,6 +54,17 @@ def main() -> None:
             "rule": "highest validation success, then fewest steps"}  # fmt: skip
     (HERE / f"{args.name}.best.json").write_text(json.dumps(note, indent=1))
     print(f"shipped {args.run / best['file']} as models/{args.name}.zip")
+
+
+def _sweep_choice(run: pathlib.Path, episodes: int) -> tuple[dict, list[dict]] | None:
+    """The choice a finished sweep cell made by the same rule on ``episodes`` validation episodes, if any."""
+    done = run / DONE_FILE
+    if not done.is_file():
+        return None
+    record = json.loads(done.read_text())
+    if int(record["pick_episodes"]) != episodes:
+        return None
+    return record["chosen"], record["candidates"]
 
 
 def _start(record: dict) -> int:

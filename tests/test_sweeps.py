@@ -238,3 +238,17 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
     local[local.index("--out") + 1] = str(tmp_path / "local")
     done = subprocess.run(local, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert "1 of 1 cells done" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
+
+
+def test_pick_reuses_a_finished_cells_choice_only_when_made_on_as_many_episodes(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "models" / "pick.py")
+    pick = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pick)
+    assert pick._sweep_choice(tmp_path, 300) is None  # not a sweep cell
+    chosen = {"file": "checkpoints/ckpt_4.zip", "timesteps": 4, "success": 0.5, "steps": 30.0, "kept_fraction": 0.2}
+    record = {"chosen": chosen, "candidates": [chosen], "pick_episodes": 300}
+    (tmp_path / experiments.DONE_FILE).write_text(json.dumps(record))
+    assert pick._sweep_choice(tmp_path, 300) == (chosen, [chosen])
+    assert pick._sweep_choice(tmp_path, 100) is None  # chosen on other episodes: pick.py evaluates again
