@@ -454,6 +454,41 @@ def _tune_run_config(name: str, root: pathlib.Path, metric_columns: list[str], p
     )
 
 
+def ready_cells(cells: list[Cell], pick_episodes: int) -> Any:
+    """Tune's source of a sweep's trials (a ``Searcher``): each cell once, in the spec's order, and only once the
+    cell it warm-starts from has finished (or failed, so that it fails with the reason): a cell waiting for its
+    start never holds a worker that a cell ready to train could use."""
+    from ray.tune.search import Searcher
+
+    class ReadyCells(Searcher):
+        def __init__(self, cells: list[Cell], pick_episodes: int) -> None:
+            super().__init__()
+            self.pending, self.pick_episodes = list(cells), pick_episodes
+            self.by_id = {c.id: c for c in cells}
+            self.running: dict[str, str] = {}  # trial id -> cell id
+            self.failed: set[str] = set()
+
+        def _ready(self, cell: Cell) -> bool:
+            start = self.by_id.get(cell.depends_on) if cell.depends_on else None
+            return start is None or start.id in self.failed or finished_record(start) is not None
+
+        def suggest(self, trial_id: str) -> dict[str, Any] | str | None:
+            cell = next((c for c in self.pending if self._ready(c)), None)
+            if cell is None:  # nothing ready: wait while a running trial may unblock a cell, else stop
+                return None if self.pending and self.running else Searcher.FINISHED
+            self.pending.remove(cell)
+            self.running[trial_id] = cell.id
+            cell_json = {**cell.__dict__, "run_dir": str(cell.run_dir.resolve())}
+            return {"cell": cell_json, "pick_episodes": self.pick_episodes}
+
+        def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False) -> None:
+            cell_id = self.running.pop(trial_id, None)
+            if error and cell_id is not None:
+                self.failed.add(cell_id)
+
+    return ReadyCells(cells, pick_episodes)
+
+
 def run_sweep(
     spec_path: str | os.PathLike,
     root: str | os.PathLike | None = None,
@@ -477,14 +512,11 @@ def run_sweep(
     threads, cpus = _start_ray(address, workers, threads)
     for cell in cells:
         cell.config["torch_threads"] = threads
-    param_space = {
-        "cell": tune.grid_search([{**c.__dict__, "run_dir": str(c.run_dir.resolve())} for c in cells]),
-        "pick_episodes": spec["pick_episodes"],
-    }
     tuner = tune.Tuner(
         tune.with_resources(_sweep_trainable, {"cpu": cpus}),
-        param_space=param_space,
         tune_config=tune.TuneConfig(
+            search_alg=ready_cells(cells, spec["pick_episodes"]),
+            num_samples=len(cells),
             max_concurrent_trials=workers,
             trial_name_creator=lambda trial: trial.config["cell"]["id"],
             trial_dirname_creator=lambda trial: trial.config["cell"]["id"],

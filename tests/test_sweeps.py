@@ -252,3 +252,23 @@ def test_pick_reuses_a_finished_cells_choice_only_when_made_on_as_many_episodes(
     (tmp_path / experiments.DONE_FILE).write_text(json.dumps(record))
     assert pick._sweep_choice(tmp_path, 300) == (chosen, [chosen])
     assert pick._sweep_choice(tmp_path, 100) is None  # chosen on other episodes: pick.py evaluates again
+
+
+def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):
+    from ray.tune.search import Searcher
+
+    _, cells = experiments.load_sweep(SMOKE, tmp_path)
+    searcher = experiments.ready_cells(cells, pick_episodes=2)
+    first = [searcher.suggest(f"t{k}")["cell"]["id"] for k in range(4)]
+    assert all(not next(c for c in cells if c.id == i).depends_on for i in first)  # the starts come first
+    while (offered := searcher.suggest("busy")) not in (None, Searcher.FINISHED):
+        assert not offered["cell"]["depends_on"]
+    assert offered is None  # the rest wait for their starts (trials are running): no worker is held
+    start = next(c for c in cells if c.id == first[0])
+    waiting = next(c for c in cells if c.depends_on == start.id)
+    start.run_dir.mkdir(parents=True)
+    done = {"config": json.loads(json.dumps(experiments._comparable(start.config)))}
+    (start.run_dir / experiments.DONE_FILE).write_text(json.dumps(done))
+    assert searcher.suggest("t9")["cell"]["id"] == waiting.id
+    searcher.on_trial_complete("t1", error=True)  # a failed start releases its dependant, which fails with the reason
+    assert searcher.suggest("t10")["cell"]["depends_on"] == first[1]
