@@ -6,7 +6,7 @@
 # 0.6. The fine-tune configs train both methods with 4 PPO epochs, and MACD-RL with the beta-VAE and detach_kl.
 # (A first chain from the shipped N=6 models was stopped at N=15: MACD-RL's cognitions had collapsed there and did
 # not recover with the beta-VAE; RESULTS.md, "Table I".)
-# Budgets: 3M steps at N=15, 1.5M at N=20 and N=29 (the same for both methods): what one 3-hour session's two
+# Budgets: 3M steps at N=15, 1.5M at N=20, 1M at N=29 (the same for both methods): what one 3-hour session's two
 # cores finish after N=15 (about 1,000 / 750 / 500 env-steps per second at N = 15 / 20 / 29, two runs side by side).
 #   python train.py --sweep sb3_macd/sweeps/table1.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1
@@ -30,4 +30,4 @@ cells:
   - name: nav29
     team: 29
     init_from: nav20
-    timesteps: 1500000
+    timesteps: 1000000
