@@ -150,7 +150,8 @@ def main() -> None:
             how,
             "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1.yaml`, a chain "
             "N=6 -> 15 -> 20 -> 29 with `navigation_<method>_finetune.yaml`, the same for both methods, from the "
-            "N=6 models of `models/wip/n6_r2/`, below).",
+            "N=6 models of `models/wip/n6_r2/`, below; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's "
+            "model chosen by the checkpoint rule of `models/pick.py` on 300 validation episodes).",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",
