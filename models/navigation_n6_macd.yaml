@@ -14,10 +14,11 @@ policy_kwargs:
   edge_fn: monotone
   edge_threshold: 1.0
   kl_norm: true
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4
   learning_rate: lin_3.0e-4
   gamma: 0.97
   gae_lambda: 0.95
@@ -26,8 +27,9 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
+  cd_kl_weight: 0.1
   ratio_mode: joint
-  target_kept_fraction: 0.6
+  target_kept_fraction: null
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000
@@ -35,6 +37,8 @@ eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.8
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 10.0
 coverage_bonus: 0.0
