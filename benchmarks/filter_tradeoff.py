@@ -209,7 +209,7 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "update instead of reusing the rollout's (`store_edge_noise=False`); `_enc` also lets the cost's gradient",
         "reach the cognitions through the KL (`cost_through_kl=True`); `mono_target50_enc` is that with",
         "`lagrange_lr` 0.05. Default: `mono_target40_fast`, in every MACD-RL config but the N=6 navigation",
-        "fine-tuning one, which holds 0.6 (models/README.md: 0.4 cost that stage 10 points of success).",
+        "fine-tuning one, which has no budget (`mono`: as few edges in fewer steps; models/README.md).",
         "",
     ]
     for scenario in ("nav6", "nav15", "nav15_400k", "pp5v2"):

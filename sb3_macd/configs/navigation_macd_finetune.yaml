@@ -38,9 +38,11 @@ algo_kwargs:
   # prior and the filter reads noise (benchmarks/RESULTS.md, "The recipe"). The shipped N=6 model predates it.
   cd_kl_weight: 0.1
   ratio_mode: joint
-  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.6 at
-  # N=6 (0.4 cost 10 points of success here; benchmarks/RESULTS.md), 0.4 in the other configs.
-  target_kept_fraction: 0.6
+  # No communication budget at N=6: the monotone f alone keeps about half of the in-range edges, in fewer steps
+  # than with a budget (benchmarks/RESULTS.md, "The filter's trade-off", nav6; the shipped model, kept 0.53:
+  # sweeps/n6_filter.yaml). Larger teams hold the expected kept fraction at 0.4 (sweeps/table1.yaml, the other
+  # configs), with a Lagrange multiplier.
+  target_kept_fraction: null
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000

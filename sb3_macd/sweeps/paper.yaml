@@ -29,21 +29,21 @@ cells:
     env: navigation
     team: 15
     config: navigation_{method}_finetune.yaml
-    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6 holds 0.6)
+    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6: no budget)
     init_from: nav6
     timesteps: 3000000
   - name: nav20
     env: navigation
     team: 20
     config: navigation_{method}_finetune.yaml
-    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6 holds 0.6)
+    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6: no budget)
     init_from: nav15
     timesteps: 3000000
   - name: nav29
     env: navigation
     team: 29
     config: navigation_{method}_finetune.yaml
-    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6 holds 0.6)
+    algo_kwargs: {target_kept_fraction: 0.4}   # the filter's default at N >= 15 (N=6: no budget)
     init_from: nav20
     timesteps: 3000000
   # Table II: predator-prey (3v1 from scratch, then each team from the one before; 600k steps a cell)

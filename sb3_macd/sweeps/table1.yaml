@@ -2,8 +2,8 @@
 # recipe study's recipe (the same config, budget and checkpoint rule for both methods): models/wip/n6_r2/, stage 1
 # the recipe cells ep4_lin1e3_6m / beta_lin1e3_6m (30 minutes at most), stage 2 navigation_<method>_finetune.yaml
 # for 3.5M steps (models/wip/README.md). MACD-RL holds the kept fraction of in-range edges at 0.4 here, the
-# filter's default at N >= 15 (benchmarks/RESULTS.md, "The filter's trade-off"); the N=6 fine-tune config holds
-# 0.6. The fine-tune configs train both methods with 4 PPO epochs, and MACD-RL with the beta-VAE and detach_kl.
+# filter's default at N >= 15 (benchmarks/RESULTS.md, "The filter's trade-off"); the N=6 start's fine-tune held
+# 0.6 (the config then; it now has no budget at N=6). The fine-tune configs train both methods with 4 PPO epochs, and MACD-RL with the beta-VAE and detach_kl.
 # (A first chain from the shipped N=6 models was stopped at N=15: MACD-RL's cognitions had collapsed there and did
 # not recover with the beta-VAE; RESULTS.md, "Table I".)
 # Budgets: 3M steps at N=15, 1.5M at N=20, 1M at N=29 (the same for both methods): what one 3-hour session's two
