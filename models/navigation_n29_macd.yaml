@@ -1,16 +1,20 @@
 env: navigation
 env_kwargs:
-  n_agents: 15
-method: transfer
+  n_agents: 29
+method: macd
 seed: 0
 n_envs: 32
-total_timesteps: 3000000
+total_timesteps: 1000000
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
   n_hops: 2
   tau: 1.0
+  edge_fn: monotone
+  edge_threshold: 1.0
+  kl_norm: true
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -23,8 +27,11 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
+  cd_kl_weight: 0.1
   ratio_mode: joint
   target_kept_fraction: 0.4
+  lagrange_lr: 0.5
+  comm_coef: 0.0
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
