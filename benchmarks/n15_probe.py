@@ -1,7 +1,9 @@
 """Why navigation N=15 stalls: each probe cell against the Table I chain's TRANSFER cell, at the same timesteps.
 
     python train.py --sweep sb3_macd/sweeps/n15_probe.yaml --workers 2     # 12 minutes per cell
-    python benchmarks/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--no-write]
+    python benchmarks/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--collect] [--no-write]
+
+Runs missing from ``runs/`` are read from their logs kept in benchmarks/n15_probe/ (``--collect`` copies them there).
 
 The chain's cell (``table1.yaml``'s ``nav15_transfer_s0``) and every probe cell start from the same N=6 model
 with the same config, seed and 3M-step schedule; a probe changes one setting. Reads the runs'
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import shutil
 
 import numpy as np
 from results_md import benchmark_parser, machine, read_tensorboard, update_section
@@ -22,7 +25,12 @@ from sb3_macd.experiments import load_sweep
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "sb3_macd" / "sweeps" / "n15_probe.yaml"
 BASELINE = "nav15_transfer_s0"
+STORE = ROOT / "benchmarks" / "n15_probe"  # the runs' evaluation and TensorBoard logs, kept with --collect
 EPISODES = 50  # validation episodes per evaluation (the finetune config's eval_episodes)
+
+
+def _slug(name: str) -> str:
+    return name.split(" (")[0].replace(" ", "_")  # "first chain (from ...)" -> "first_chain"
 
 
 def evaluations(run_dir: pathlib.Path) -> dict[int, dict]:
@@ -42,6 +50,7 @@ def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--sweep", type=pathlib.Path, default=ROOT / "runs" / "sweeps" / "n15_probe")
     parser.add_argument("--chain", type=pathlib.Path, default=ROOT / "runs" / "sweeps" / "table1")
+    parser.add_argument("--collect", action="store_true", help="copy the runs' logs (no models) to benchmarks/n15_probe")
     parser.add_argument(
         "--first-chain",
         type=pathlib.Path,
@@ -53,8 +62,17 @@ def main() -> None:
     _, cells = load_sweep(SPEC, args.sweep)
     runs = {"chain (as table1.yaml)": args.chain / BASELINE}
     runs.update({c.name: c.run_dir for c in cells})
-    if (args.first_chain / BASELINE / "evaluations.jsonl").is_file():
-        runs["first chain (from the shipped N=6 model)"] = args.first_chain / BASELINE
+    runs["first chain (from the shipped N=6 model)"] = args.first_chain / BASELINE
+    for name, path in list(runs.items()):  # the run folders if present, else their copies in benchmarks/n15_probe
+        kept = STORE / _slug(name)
+        if (path / "evaluations.jsonl").is_file():
+            if args.collect:
+                shutil.rmtree(kept, ignore_errors=True)
+                shutil.copytree(path, kept, ignore=shutil.ignore_patterns("*.zip", ".lock"))
+        elif (kept / "evaluations.jsonl").is_file():
+            runs[name] = kept
+        else:
+            del runs[name]
     curves = {name: evaluations(path) for name, path in runs.items()}
     probes = [curves[c.name] for c in cells if curves[c.name]]
     if not probes:
