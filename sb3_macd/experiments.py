@@ -469,7 +469,7 @@ def ready_cells(cells: list[Cell], pick_episodes: int) -> Any:
             self.failed: set[str] = set()
 
         def _ready(self, cell: Cell) -> bool:
-            start = self.by_id.get(cell.depends_on)  # None: no start, or one outside this sweep
+            start = self.by_id.get(cell.depends_on)  # None: it starts from a file or from scratch
             return start is None or start.id in self.failed or finished_record(start) is not None
 
         def suggest(self, trial_id: str) -> dict[str, Any] | str | None:
