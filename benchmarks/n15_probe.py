@@ -13,7 +13,6 @@ clip fraction and entropy), and writes the "n15_probe" section of benchmarks/RES
 
 from __future__ import annotations
 
-import json
 import pathlib
 import shutil
 
@@ -21,6 +20,7 @@ import numpy as np
 from results_md import benchmark_parser, machine, read_tensorboard, update_section
 
 from sb3_macd.experiments import load_sweep
+from sb3_macd.runs import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "sb3_macd" / "sweeps" / "n15_probe.yaml"
@@ -34,9 +34,7 @@ def _slug(name: str) -> str:
 
 
 def evaluations(run_dir: pathlib.Path) -> dict[int, dict]:
-    log = run_dir / "evaluations.jsonl"
-    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.is_file() else []
-    return {int(r["timesteps"]): r for r in rows}
+    return {int(r["timesteps"]): r for r in read_jsonl(run_dir / "evaluations.jsonl")}
 
 
 def tensorboard_means(run_dir: pathlib.Path, until: int) -> tuple[float, float]:

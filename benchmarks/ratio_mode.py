@@ -13,12 +13,13 @@ benchmarks/RESULTS.md. Run folders go to ``runs/ratio_mode/``.
 from __future__ import annotations
 
 import copy
-import json
 import multiprocessing as mp
 import pathlib
 
 import numpy as np
 from results_md import benchmark_parser, machine, publish
+
+from sb3_macd.runs import read_jsonl
 
 MODES = ("agent", "joint")
 
@@ -55,8 +56,7 @@ def main() -> None:
             run_dirs = pool.map(run, jobs)
     curves: dict[str, dict[int, list[dict]]] = {mode: {} for mode in MODES}
     for (mode, *_), run_dir in zip(jobs, run_dirs):
-        for line in (pathlib.Path(run_dir) / "evaluations.jsonl").read_text().splitlines():
-            row = json.loads(line)
+        for row in read_jsonl(pathlib.Path(run_dir) / "evaluations.jsonl"):
             curves[mode].setdefault(row["timesteps"] // args.eval_freq * args.eval_freq, []).append(row)
     points = sorted(set(curves["agent"]) & set(curves["joint"]))
     lines = [

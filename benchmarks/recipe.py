@@ -18,6 +18,7 @@ import pathlib
 from results_md import benchmark_parser, machine, read_tensorboard, update_section
 
 from sb3_macd.experiments import load_sweep
+from sb3_macd.runs import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "sb3_macd" / "sweeps" / "recipe_n6.yaml"
@@ -28,10 +29,9 @@ LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER"}
 
 def run_summary(run_dir: pathlib.Path) -> dict | None:
     """Time to the target and the curve of one run, or None if it has not started."""
-    log = run_dir / "evaluations.jsonl"
-    if not log.is_file():
+    evals = read_jsonl(run_dir / "evaluations.jsonl")
+    if not evals:
         return None
-    evals = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
     record = json.loads((run_dir / "training.json").read_text())
     final = [e for e in evals if e["team_size"] == FINAL_TEAM]
     hit = next((e for e in final if e["success"] >= TARGET), None)

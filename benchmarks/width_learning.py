@@ -11,10 +11,11 @@ validation seeds, deterministic), compared at equal environment steps.
 
 from __future__ import annotations
 
-import json
 import pathlib
 
 from results_md import benchmark_parser, publish
+
+from sb3_macd.runs import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CURVES = {
@@ -26,8 +27,7 @@ CURVES = {
 def read_curve(path: pathlib.Path) -> dict[int, dict]:
     if not path.is_file():
         raise SystemExit(f"{path} not found: train that run first (see python benchmarks/width_learning.py --help)")
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return {int(row["timesteps"]): row for row in rows}
+    return {int(row["timesteps"]): row for row in read_jsonl(path)}
 
 
 def main() -> None:

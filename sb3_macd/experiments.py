@@ -838,6 +838,7 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from sb3_macd.runs import read_jsonl
     from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
     path = check_output(path, FIGURE_SUFFIXES, "--plot")
@@ -847,8 +848,7 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     for column, env in enumerate(envs):
         lines: dict[tuple[str, str], list[dict[str, np.ndarray]]] = {}
         for cell in (c for c in cells if c["env"] == env):
-            log = pathlib.Path(cell["run_dir"]) / "evaluations.jsonl"
-            rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.is_file() else []
+            rows = read_jsonl(pathlib.Path(cell["run_dir"]) / "evaluations.jsonl")
             if rows:
                 curve = {k: np.array([r[k] for r in rows], dtype=float) for k in ("timesteps", "success", "steps")}
                 curve["success"] *= 100

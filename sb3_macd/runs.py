@@ -139,12 +139,20 @@ def claim_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overw
     return record
 
 
+def read_jsonl(path: str | pathlib.Path) -> list[dict[str, Any]]:
+    """The records of a JSON-lines file such as ``evaluations.jsonl`` ([] if there is none yet)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
 def truncate_evaluations(run_dir: pathlib.Path, timesteps: int) -> None:
     """Drop the evaluation lines written after the checkpoint a resume starts from (they will be redone)."""
     path = run_dir / "evaluations.jsonl"
     if not path.is_file():
         return
-    kept = [line for line in path.read_text().splitlines() if line.strip() and json.loads(line)["timesteps"] <= timesteps]
+    kept = [json.dumps(r) for r in read_jsonl(path) if r["timesteps"] <= timesteps]
     atomic_write(path, ("\n".join(kept) + "\n" if kept else "").encode())
 
 

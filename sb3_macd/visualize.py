@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import pathlib
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -14,6 +13,7 @@ from sb3_macd.envs import make_scenario
 from sb3_macd.envs.base import Scenario
 from sb3_macd.envs.render import render_frame
 from sb3_macd.evaluation import EVAL_SEED, policy_pass
+from sb3_macd.runs import read_jsonl
 
 #: what --render and --attention accept
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -222,10 +222,10 @@ def read_evaluations(model_path: str | pathlib.Path) -> list[dict[str, Any]]:
     for folder in (model_path.parent, model_path.parent.parent):
         candidate = folder / "evaluations.jsonl"
         if candidate.is_file():
-            return [json.loads(line) for line in candidate.read_text().splitlines() if line.strip()]
+            return read_jsonl(candidate)
     sibling = model_path.with_name(model_path.stem + ".evaluations.jsonl")  # models/<name>.evaluations.jsonl
     if sibling.is_file():
-        return [json.loads(line) for line in sibling.read_text().splitlines() if line.strip()]
+        return read_jsonl(sibling)
     raise ValueError(f"no evaluations.jsonl found for {model_path}: --plot needs a run folder made by train.py")
 
 

@@ -15,7 +15,7 @@ from conftest import write_run_config
 
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.cli import evaluate_main, train_main
-from sb3_macd.runs import memory_estimate, read_run_state
+from sb3_macd.runs import memory_estimate, read_jsonl, read_run_state, truncate_evaluations
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -146,6 +146,14 @@ def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, dela
     accumulator.Reload()
     tb_steps = [e.step for e in accumulator.Scalars("train/value_loss")]
     assert tb_steps == sorted(set(tb_steps)), tb_steps  # the killed segments' later events are purged
+
+
+def test_evaluation_log_reads_and_truncates_by_timesteps(tmp_path):
+    assert read_jsonl(tmp_path / "evaluations.jsonl") == []  # no evaluation yet
+    (tmp_path / "evaluations.jsonl").write_text('{"timesteps": 100}\n\n{"timesteps": 200}\n{"timesteps": 300}\n')
+    assert [r["timesteps"] for r in read_jsonl(tmp_path / "evaluations.jsonl")] == [100, 200, 300]
+    truncate_evaluations(tmp_path, 200)
+    assert [r["timesteps"] for r in read_jsonl(tmp_path / "evaluations.jsonl")] == [100, 200]
 
 
 def test_a_stale_temporary_file_is_cleaned_and_never_read(tmp_path):
