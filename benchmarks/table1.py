@@ -13,6 +13,7 @@ model (all stages of its chain). Writes the "Table I" section of benchmarks/RESU
 
 from __future__ import annotations
 
+import functools
 import json
 import pathlib
 
@@ -27,6 +28,12 @@ from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TEAMS = (6, 15, 20, 29)
 METHODS = ("macd", "transfer")
+
+
+@functools.cache
+def evaluate(path: pathlib.Path, n: int, episodes: int, name: str = "model"):
+    """``path`` at team size ``n`` on the evaluation seeds (cached: N=6 is a trained and a zero-shot row)."""
+    return evaluate_saved_model(path, episodes, EVAL_SEED, name=name, n_agents=n)[0]
 
 
 def model_for(n: int, method: str, wip: pathlib.Path | None) -> tuple[pathlib.Path | None, str, float | None]:
@@ -67,7 +74,7 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
         path = ROOT / "models" / "wip" / "n6_r2" / f"navigation_n6_{method}.zip"
         if not path.is_file():
             return [], {}
-        result = evaluate_saved_model(path, episodes, EVAL_SEED, name=method, n_agents=6)[0]
+        result = evaluate(path, 6, episodes, method)
         entries.append({"env": "navigation", "team": "6", "method": method, "seed": 0, "result": result})
         minutes.append(f"{json.loads(path.with_suffix('.train.json').read_text())['wall_time_min']:.0f}")
     return entries, {6: f" {' / '.join(minutes)} |"}
@@ -87,7 +94,7 @@ def other_sizes(episodes: int) -> str:
         if not all(p.is_file() for p in paths):
             continue
         for n in (m for m in TEAMS if m != trained):
-            macd, transfer = (evaluate_saved_model(p, episodes, EVAL_SEED, n_agents=n)[0] for p in paths)
+            macd, transfer = (evaluate(p, n, episodes) for p in paths)
             marks = " ".join(welch_mark(getattr(macd, k), getattr(transfer, k), HIGHER_IS_BETTER[k]) for k in METRICS)
             a, b = macd.summary(), transfer.summary()
             lines.append(
@@ -124,10 +131,10 @@ def main() -> None:
             what.append(status)
             minutes.append(f"{mins:.0f}" if mins is not None else "-")
             if path is not None:
-                result = evaluate_saved_model(path, args.episodes, EVAL_SEED, name=method, n_agents=n)[0]
+                result = evaluate(path, n, args.episodes, method)
                 trained.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
             n6 = ROOT / "models" / f"navigation_n6_{method}.zip"
-            result = evaluate_saved_model(n6, args.episodes, EVAL_SEED, name=method, n_agents=n)[0]
+            result = evaluate(n6, n, args.episodes, method)
             zero_shot.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
         paper = f" {pm} / {ps} | {tm} / {ts} | {oracle['success']:.0f} / {oracle['steps']:.2f} |"
         extra_trained[n] = paper + f" {' / '.join(what)} | {' / '.join(minutes)} |"
