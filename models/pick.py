@@ -9,7 +9,7 @@ from training and from the evaluation seeds of the tables), then the fewest step
 (which candidate, and the others' scores). ``--stages`` takes the ``train.json`` records of earlier stages: the
 shipped ``train.json`` then adds up the stages' timesteps (up to the chosen model) and minutes (whole runs).
 A finished sweep cell (``sweep_cell.json``, ``python train.py --sweep``) already chose by this rule: its choice is
-reused when it was made on as many validation episodes.
+reused when it was made on as many validation episodes and the run has not been trained further since.
 """
 
 from __future__ import annotations
@@ -62,8 +62,9 @@ def _sweep_choice(run: pathlib.Path, episodes: int) -> tuple[dict, list[dict]] |
     if not done.is_file():
         return None
     record = json.loads(done.read_text())
-    if int(record["pick_episodes"]) != episodes:
-        return None
+    trained = json.loads((run / "training.json").read_text())["timesteps"]
+    if int(record["pick_episodes"]) != episodes or int(record["result"]["timesteps"]) != int(trained):
+        return None  # chosen on fewer episodes, or the run was trained further since
     return record["chosen"], record["candidates"]
 
 
