@@ -76,6 +76,12 @@ class EpisodeResults:
             "episodes": {m: getattr(self, m).tolist() for m in METRICS + VOLUME},
         }
 
+    @classmethod
+    def from_json(cls, record: dict[str, Any], name: str | None = None) -> EpisodeResults:
+        """The per-episode results back from :meth:`to_json` (one entry of ``evaluate.py --format json``)."""
+        arrays = {m: np.array(v, dtype=bool if m == "success" else float) for m, v in record["episodes"].items()}
+        return cls(name or record["name"], **arrays)
+
 
 def run_episodes(
     model: Any,

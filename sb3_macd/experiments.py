@@ -701,16 +701,10 @@ def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
     if cache.is_file():
         stored = json.loads(cache.read_text())
         if stored.get("key") == key:
-            return EpisodeResults(cell["id"], **{k: _array(k, v) for k, v in stored["episodes"].items()})
+            return EpisodeResults.from_json(stored, name=cell["id"])
     result, _ = evaluate_saved_model(model_path, episodes, seed, name=cell["id"])
     cache.write_text(json.dumps({"key": key, "episodes": result.to_json()["episodes"]}))
     return result
-
-
-def _array(key: str, values: list) -> Any:
-    import numpy as np
-
-    return np.array(values, dtype=bool if key == "success" else float)
 
 
 def _team_order(team: str) -> tuple[int, ...]:

@@ -173,6 +173,9 @@ def test_welch_marks_on_constructed_samples():
     table = results_table([a, b], baseline=b)
     assert "| a | 50 | 100.0 | 0.0 | 10.0 | 0.0 |" in table and table.endswith("| base base base |")
     assert "+ + +" in table
+    back = EpisodeResults.from_json(json.loads(json.dumps(a.to_json())))  # as evaluate.py --format json writes it
+    assert back.name == "a" and back.summary() == pytest.approx(a.summary(), nan_ok=True)
+    assert back.success.dtype == bool
 
 
 @pytest.mark.parametrize(
