@@ -1,14 +1,15 @@
 """Paper Table I on our cooperative navigation: N = 6, 15, 20, 29, MACD-RL against TRANSFER.
 
-    python benchmarks/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1]
+    python benchmarks/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1_shipped]
 
 Per N and method the model is ``models/navigation_n<N>_<method>.zip`` when it is shipped; otherwise, with
-``--wip DIR`` (a ``table1`` sweep folder, ``sb3_macd/sweeps/table1.yaml``), the newest checkpoint of that
+``--wip DIR`` (a Table I sweep folder, ``sb3_macd/sweeps/table1_shipped.yaml``), the newest checkpoint of that
 cell's run, marked "in training" with its steps; otherwise the row says no model is trained. Beside it, the
 shipped N=6 models run zero-shot at each N. Each model runs ``--episodes`` episodes on the evaluation seeds
 (1,000,000 + k), acting deterministically, as ``evaluate.py`` does; Welch's t-test (5%) against TRANSFER, the
 paper's rows, the full-information controller of ``benchmarks/oracle.py`` and the wall-clock that trained each
-model (all stages of its chain). Writes the "Table I" section of benchmarks/RESULTS.md.
+model (all stages of its chain). Chains whose models were replaced are kept in ``benchmarks/table1/<chain>/`` as
+their stored per-episode results. Writes the "Table I" section of benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -78,6 +79,33 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
         entries.append({"env": "navigation", "team": "6", "method": method, "seed": 0, "result": result})
         minutes.append(f"{json.loads(path.with_suffix('.train.json').read_text())['wall_time_min']:.0f}")
     return entries, {6: f" {' / '.join(minutes)} |"}
+
+
+#: chains whose models were replaced in models/, kept as their evaluation on the evaluation seeds (the
+#: ``<name>.eval.json`` models/ship.py wrote) and training record: folder -> what the chain was
+ARCHIVED = ROOT / "benchmarks" / "table1"
+
+
+def archived_chains() -> list[str]:
+    """Each earlier chain's table, from its stored per-episode results (``benchmarks/table1/<chain>/``)."""
+    from sb3_macd.evaluation import EpisodeResults
+
+    sections = []
+    for folder in sorted(p for p in ARCHIVED.glob("*") if (p / "README.md").is_file()):
+        entries, minutes = [], {}
+        for n in TEAMS[1:]:
+            records = [folder / f"navigation_n{n}_{m}" for m in METHODS]
+            if not all(r.with_suffix(".eval.json").is_file() for r in records):
+                continue
+            for method, record in zip(METHODS, records):
+                result = EpisodeResults.from_json(json.loads(record.with_suffix(".eval.json").read_text())[0], method)
+                entries.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
+            train = [json.loads(r.with_suffix(".train.json").read_text())["wall_time_min"] for r in records]
+            minutes[n] = f" {' / '.join(f'{m:.0f}' for m in train)} |"
+        if entries:
+            about = (folder / "README.md").read_text().strip()
+            sections += [about, table(entries, minutes, " minutes MACD-RL / TRANSFER |")]
+    return sections
 
 
 def other_sizes(episodes: int) -> str:
@@ -155,18 +183,19 @@ def main() -> None:
         [
             "## Table I: cooperative navigation (`benchmarks/table1.py`)",
             how,
-            "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1.yaml`, a chain "
-            "N=6 -> 15 -> 20 -> 29 with `navigation_<method>_finetune.yaml`, the same for both methods, from the "
-            "N=6 models of `models/wip/n6_r2/`, below; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's "
-            "model chosen by the checkpoint rule of `models/pick.py` on 300 validation episodes).",
+            "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1_shipped.yaml`, a "
+            "chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with `navigation_<method>_finetune.yaml`, the "
+            "same for both methods; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's model chosen by the "
+            "checkpoint rule of `models/pick.py` on 300 validation episodes; minutes include the N=6 models').",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",
-            "**The chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 minutes, "
-            "stage 2 3.5M steps; not shipped: worse than the shipped N=6 models on validation).",
-            table(start, extra_start, " minutes MACD-RL / TRANSFER |") if start else "(not trained)",
             "**The shipped N=6 models zero-shot at each N.**",
             table(zero_shot, extra_zero, paper_cols),
+            *archived_chains(),
+            "**The first chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 "
+            "minutes, stage 2 3.5M steps; not shipped: worse than the shipped N=6 models on validation).",
+            table(start, extra_start, " minutes MACD-RL / TRANSFER |") if start else "(not trained)",
         ]
         + (
             [
