@@ -2,6 +2,7 @@
 
     python train.py --sweep sb3_macd/sweeps/n15_probe.yaml --workers 2     # 12 minutes per cell
     python benchmarks/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--collect] [--no-write]
+        [--first-chain runs/sweeps/table1_v1] [--shipped-chain runs/sweeps/table1_shipped]
 
 Runs missing from ``runs/`` are read from their logs kept in benchmarks/n15_probe/ (``--collect`` copies them there).
 
@@ -53,7 +54,13 @@ def main() -> None:
         "--first-chain",
         type=pathlib.Path,
         default=ROOT / "runs" / "sweeps" / "table1_v1",
-        help="the first Table I chain's folder (from the shipped N=6 models, same config): shown if present",
+        help="the first Table I chain's folder (from the shipped N=6 models, 10 PPO epochs): shown if present",
+    )
+    parser.add_argument(
+        "--shipped-chain",
+        type=pathlib.Path,
+        default=ROOT / "runs" / "sweeps" / "table1_shipped",
+        help="the chain of table1_shipped.yaml (from the shipped N=6 models, the chain's config): shown if present",
     )
     args = parser.parse_args()
 
@@ -61,6 +68,7 @@ def main() -> None:
     runs = {"chain (as table1.yaml)": args.chain / BASELINE}
     runs.update({c.name: c.run_dir for c in cells})
     runs["first chain (from the shipped N=6 model)"] = args.first_chain / BASELINE
+    runs["shipped-start chain (table1_shipped.yaml: from the shipped N=6 model)"] = args.shipped_chain / BASELINE
     for name, path in list(runs.items()):  # the run folders if present, else their copies in benchmarks/n15_probe
         kept = STORE / _slug(name)
         if (path / "evaluations.jsonl").is_file():
@@ -109,8 +117,9 @@ def main() -> None:
             "against the chain's at the same steps (binomial standard error of the difference); reward: the mean "
             "per-step reward (minus the mean matched agent-landmark distance) of those episodes; clip fraction "
             "and entropy: means over the PPO updates to then. One torch thread per run, two runs side by side "
-            f"({machine()}). The first chain, where present: the same config and seed from the shipped N=6 "
-            "TRANSFER model instead (trained longer, with 10 PPO epochs).",
+            f"({machine()}). The first chain: the same seed from the shipped N=6 TRANSFER model (trained longer) "
+            "with 10 PPO epochs; the shipped-start chain: the chain's config and seed from the shipped N=6 TRANSFER "
+            "model, the start being the only change (Table I's shipped N >= 15 models).",
             "\n".join(lines),
             "\n".join(summary),
         ]
