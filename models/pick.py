@@ -19,6 +19,7 @@ import json
 import pathlib
 import shutil
 
+from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.experiments import DONE_FILE
 from sb3_macd.training import VALIDATION_SEED, choose_model
 
@@ -26,12 +27,17 @@ HERE = pathlib.Path(__file__).resolve().parent
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineErrorParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=pathlib.Path)
     parser.add_argument("name", help="models/<name>.zip")
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     args = parser.parse_args()
+    if not (args.run / "training.json").is_file():
+        parser.error(f"{args.run} is not a finished run folder (no training.json): pass the folder train.py wrote")
+    missing = [p for p in args.stages if not pathlib.Path(p).is_file()]
+    if missing:
+        parser.error(f"--stages: no such train.json record {missing[0]}")
     best, scores = _sweep_choice(args.run, args.episodes) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)

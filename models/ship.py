@@ -1,11 +1,13 @@
-"""Evaluate every shipped model and refresh models/*.eval.json and the README's table.
+"""Evaluate the shipped models and refresh models/*.eval.json and the README's table.
 
-    python models/ship.py [--episodes 100]
+    python models/ship.py [--episodes 100] [--only NAME [NAME ...]]
 
-For each scenario with shipped models, the TRANSFER model is the t-test baseline. Each ``<name>.eval.json``
-is ``evaluate.py <name>.zip --episodes N --format json`` (per-episode results on seeds 1,000,000 + k).
-``<name>.yaml`` beside each zip is the config ``train.py`` trained it with, and ``<name>.train.json`` its
-training record (timesteps, wall-clock time, evaluation during training).
+Each ``<name>.eval.json`` is ``evaluate.py <name>.zip --episodes N --format json`` (per-episode results on seeds
+1,000,000 + k, deterministic). ``--only`` re-evaluates just those models (the ones you shipped) and keeps the
+others' ``.eval.json``, which is what re-evaluating them would write again. The README's table per scenario is
+built from the ``.eval.json`` files, with the TRANSFER model as the t-test baseline. ``<name>.yaml`` beside each zip
+is the config ``train.py`` trained it with, and ``<name>.train.json`` its training record (timesteps, wall-clock
+time, evaluation during training).
 """
 
 from __future__ import annotations
@@ -16,39 +18,31 @@ import pathlib
 import subprocess
 import sys
 
+from sb3_macd.cli import OneLineErrorParser
+from sb3_macd.evaluation import EpisodeResults, results_table
+
 HERE = pathlib.Path(__file__).parent
 README = HERE.parent / "README.md"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineErrorParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="re-evaluate only these models (models/NAME.zip)")
     args = parser.parse_args()
+    zips = sorted(HERE.glob("*.zip"))
+    unknown = sorted(set(args.only or []) - {p.stem for p in zips})
+    if unknown:
+        parser.error(f"--only: no models/{unknown[0]}.zip (expected the name of a shipped model)")
     groups: dict[str, list[pathlib.Path]] = {}
-    for zip_path in sorted(HERE.glob("*.zip")):
+    for zip_path in zips:
         scenario = zip_path.stem.rsplit("_", 1)[0]  # navigation_n6_macd -> navigation_n6
         groups.setdefault(scenario, []).append(zip_path)
     sections = []
     for scenario, paths in groups.items():
-        baseline = next((p for p in paths if p.stem.endswith("_transfer")), None)
-        for path in paths:
-            out = path.with_suffix(".eval.json")
-            cmd = [
-                sys.executable,
-                str(HERE.parent / "evaluate.py"),
-                str(path),
-                "--episodes",
-                str(args.episodes),
-                "--format",
-                "json",
-                "--out",
-                str(out),
-            ]
-            subprocess.run(cmd, check=True, capture_output=True)
-        cmd = [sys.executable, str(HERE.parent / "evaluate.py"), *map(str, paths), "--episodes", str(args.episodes)]
-        if baseline is not None:
-            cmd += ["--baseline", str(baseline)]
-        table = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip()
+        results = [_evaluated(path, args.episodes, args.only is None or path.stem in args.only) for path in paths]
+        baseline = next((r for r, p in zip(results, paths) if p.stem.endswith("_transfer")), None)
+        table = results_table(results, baseline).strip()
         times = []
         for path in paths:
             record = path.with_suffix(".train.json")
@@ -65,6 +59,28 @@ def main() -> None:
     before, rest = text.split(start, 1)
     README.write_text(before + start + "\n" + body + "\n" + end + rest.split(end, 1)[1])
     print(body)
+
+
+def _evaluated(path: pathlib.Path, episodes: int, again: bool) -> EpisodeResults:
+    """``path``'s results on the evaluation seeds: from its ``.eval.json``, evaluated first if ``again`` (or if
+    the stored one has another number of episodes)."""
+    out = path.with_suffix(".eval.json")
+    stored = json.loads(out.read_text())[0] if out.is_file() else None
+    if again or stored is None or stored["summary"]["episodes"] != episodes:
+        cmd = [
+            sys.executable,
+            str(HERE.parent / "evaluate.py"),
+            str(path),
+            "--episodes",
+            str(episodes),
+            "--format",
+            "json",
+            "--out",
+            str(out),
+        ]
+        subprocess.run(cmd, check=True, capture_output=True)
+        stored = json.loads(out.read_text())[0]
+    return EpisodeResults.from_json(stored)
 
 
 if __name__ == "__main__":
