@@ -81,8 +81,8 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
     return entries, {6: f" {' / '.join(minutes)} |"}
 
 
-#: chains whose models were replaced in models/, kept as their evaluation on the evaluation seeds (the
-#: ``<name>.eval.json`` models/ship.py wrote) and training record: folder -> what the chain was
+#: earlier chains whose models were replaced in models/, one folder each: README.md (what the chain was) and its
+#: models' ``<name>.eval.json`` (per-episode results on the evaluation seeds) and ``<name>.train.json``
 ARCHIVED = ROOT / "benchmarks" / "table1"
 
 
