@@ -38,13 +38,13 @@ def main() -> None:
     missing = [p for p in args.stages if not pathlib.Path(p).is_file()]
     if missing:
         parser.error(f"--stages: no such train.json record {missing[0]}")
-    best, scores = _sweep_choice(args.run, args.episodes) or choose_model(args.run, args.episodes)
+    record = json.loads((args.run / "training.json").read_text())
+    best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(args.run / "config.yaml", HERE / f"{args.name}.yaml")
     shutil.copy(args.run / "evaluations.jsonl", HERE / f"{args.name}.evaluations.jsonl")
-    record = json.loads((args.run / "training.json").read_text())
     stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages]
     train = {
         "timesteps": sum(int(s["timesteps"]) for s in stages) + best["timesteps"] - _start(record),
@@ -62,13 +62,13 @@ def main() -> None:
     print(f"shipped {args.run / best['file']} as models/{args.name}.zip")
 
 
-def _sweep_choice(run: pathlib.Path, episodes: int) -> tuple[dict, list[dict]] | None:
-    """The choice a finished sweep cell made by the same rule on ``episodes`` validation episodes, if any."""
+def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict, list[dict]] | None:
+    """The choice a finished sweep cell made by the same rule on ``episodes`` validation episodes, if any, and
+    if the run still ends at the ``trained`` timesteps it was made at."""
     done = run / DONE_FILE
     if not done.is_file():
         return None
     record = json.loads(done.read_text())
-    trained = json.loads((run / "training.json").read_text())["timesteps"]
     if int(record["pick_episodes"]) != episodes or int(record["result"]["timesteps"]) != int(trained):
         return None  # chosen on fewer episodes, or the run was trained further since
     return record["chosen"], record["candidates"]

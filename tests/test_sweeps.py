@@ -246,15 +246,13 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "models" / "pick.py")
     pick = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pick)
-    assert pick._sweep_choice(tmp_path, 300) is None  # not a sweep cell
+    assert pick._sweep_choice(tmp_path, 300, 8) is None  # not a sweep cell
     chosen = {"file": "checkpoints/ckpt_4.zip", "timesteps": 4, "success": 0.5, "steps": 30.0, "kept_fraction": 0.2}
     record = {"chosen": chosen, "candidates": [chosen], "pick_episodes": 300, "result": {"timesteps": 8}}
     (tmp_path / experiments.DONE_FILE).write_text(json.dumps(record))
-    (tmp_path / "training.json").write_text(json.dumps({"timesteps": 8}))
-    assert pick._sweep_choice(tmp_path, 300) == (chosen, [chosen])
-    assert pick._sweep_choice(tmp_path, 100) is None  # chosen on other episodes: pick.py evaluates again
-    (tmp_path / "training.json").write_text(json.dumps({"timesteps": 12}))
-    assert pick._sweep_choice(tmp_path, 300) is None  # trained further after the sweep chose
+    assert pick._sweep_choice(tmp_path, 300, 8) == (chosen, [chosen])
+    assert pick._sweep_choice(tmp_path, 100, 8) is None  # chosen on other episodes: pick.py evaluates again
+    assert pick._sweep_choice(tmp_path, 300, 12) is None  # trained further after the sweep chose
 
 
 def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):
