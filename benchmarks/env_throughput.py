@@ -1,13 +1,13 @@
-"""Environment throughput: agent-steps per second with random actions, ours vs mpe2's simple_spread_v3.
+"""Environment throughput: agent-steps per second with random actions, ours vs mpe2's simple_spread.
 
     python benchmarks/env_throughput.py            # full table, writes benchmarks/RESULTS.md
     python benchmarks/env_throughput.py --quick    # fewer repeats
 
 Ours: ``sb3_macd.make_vec_env("navigation", B, n_agents=N)`` stepped through the SB3 VecEnv API (auto-reset
-included), for N in 6, 15, 20, 29 and B in 1, 16, 64, 256. mpe2: ``simple_spread_v3.parallel_env(N=N)``
-through the PettingZoo parallel API (one env; mpe2 has no batching). Everything runs in this one process,
-one configuration after another, on one core (BLAS threads pinned to 1); each figure is the median of
-several timed repeats.
+included), for N in 6, 15, 20, 29 and B in 1, 16, 64, 256. mpe2: ``simple_spread_vK.parallel_env(N=N)``
+(v3, or v4 since mpe2 1.2) through the PettingZoo parallel API (one env; mpe2 has no batching). Everything
+runs in this one process, one configuration after another, on one core (BLAS threads pinned to 1); each
+figure is the median of several timed repeats.
 """
 
 from __future__ import annotations
@@ -41,9 +41,9 @@ def time_ours(n_agents: int, n_envs: int, seconds: float) -> float:
 
 
 def time_mpe2(n_agents: int, seconds: float) -> float:
-    from mpe2 import simple_spread_v3
+    from sb3_macd.envs.mpe2_compat import mpe2_env
 
-    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=50)
+    env = mpe2_env("simple_spread").parallel_env(N=n_agents, max_cycles=50)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     steps, start = 0, time.perf_counter()
@@ -72,7 +72,7 @@ def main() -> None:
         "",
         f"Agent-steps per second with random actions, one core, median of {repeats} repeats of {seconds:g} s,",
         f"all in one run on {machine()}. Ours: navigation through the SB3 VecEnv API with B teams stepped",
-        "together; mpe2: `simple_spread_v3` through the PettingZoo parallel API. Ratio = ours / mpe2 at the same N.",
+        "together; mpe2: `simple_spread` through the PettingZoo parallel API. Ratio = ours / mpe2 at the same N.",
         "",
         "| N | mpe2 | " + " | ".join(f"ours B={b}" for b in BATCHES) + " | ratio at B=256 |",
         "|---|---|" + "---|" * len(BATCHES) + "---|",

@@ -10,6 +10,7 @@ import shlex
 from typing import Any
 
 from sb3_macd.evaluation import EVAL_SEED, results_table, run_episodes
+from sb3_macd.extras import MissingExtraError, require
 
 TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
 
@@ -47,7 +48,6 @@ def _set_threads(threads: int | None) -> None:
 
 def train_parser() -> argparse.ArgumentParser:
     p = OneLineErrorParser(
-        prog="train.py",
         description="Train MACD-RL (or a baseline) with MACDPPO. With no argument: MACD-RL on cooperative "
         "navigation, N=6, from sb3_macd/configs/navigation_macd.yaml.",
     )
@@ -107,6 +107,9 @@ def grid_main(args: argparse.Namespace) -> int:
     mode = "--sweep" if args.sweep else "--tune"
     if args.sweep and args.tune:
         raise ValueError("pass one of --sweep and --tune")
+    require("ray.tune", "sweep")
+    if args.tune:
+        require("optuna", "sweep")
     given = [f"--{k.replace('_', '-')}" for k in SINGLE_RUN_FLAGS if getattr(args, k) is not None]
     if given:
         raise ValueError(f"{given[0]} sets a single run; with {mode} the spec says it")
@@ -224,7 +227,7 @@ def train_main(argv: list[str] | None = None) -> int:
     if args.sweep or args.tune:
         try:
             return grid_main(args)
-        except (ValueError, FileNotFoundError) as error:
+        except (ValueError, FileNotFoundError, MissingExtraError) as error:
             parser.error(str(error))
     try:
         config = validate_config(resolve_train_config(args))
@@ -322,7 +325,6 @@ Columns (per model, over --episodes episodes on seeds that training never uses, 
 
 def evaluate_parser() -> argparse.ArgumentParser:
     p = OneLineErrorParser(
-        prog="evaluate.py",
         description="Evaluate MACD-RL models: the success / steps / reward table of the paper.",
         epilog=EVALUATE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -394,6 +396,8 @@ def evaluate_main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
         if args.plot:
             check_output(args.plot, FIGURE_SUFFIXES, "--plot")
+        if args.plot or args.attention:
+            require("matplotlib", "viz")
         if args.sweep:
             return sweep_evaluation(args)
         if not args.models:
@@ -403,6 +407,9 @@ def evaluate_main(argv: list[str] | None = None) -> int:
             paths.append(args.baseline)
         if args.render:
             check_output(args.render, VIDEO_SUFFIXES, "--render")
+            if pathlib.Path(args.render).suffix.lower() == ".mp4":
+                require("imageio.v2", "viz")
+                require("imageio_ffmpeg", "viz")
         if args.attention:
             check_output(args.attention, FIGURE_SUFFIXES, "--attention")
         if args.plot:
@@ -431,7 +438,7 @@ def evaluate_main(argv: list[str] | None = None) -> int:
             )
             result.extra = {"model": path, "env": env_name, "env_kwargs": env_kwargs, "seed": args.seed}
             results[path] = result
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, MissingExtraError) as error:
         parser.error(str(error))
     rows = [results[p] for p in paths]
     baseline = results[args.baseline] if args.baseline else None

@@ -41,6 +41,7 @@ from typing import Any
 
 import yaml
 
+from sb3_macd.extras import require
 from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, validate_config
 
 SWEEP_DIR = pathlib.Path(__file__).parent / "sweeps"
@@ -497,6 +498,7 @@ def run_sweep(
     threads: int | None = None,
 ) -> dict[str, str]:
     """Run (or resume) every cell of a sweep as Ray Tune trials; return ``{cell id: "done" | "not finished" | error}``."""
+    require("ray.tune", "sweep")
     spec, cells = load_sweep(spec_path, root)
     root = cells[0].run_dir.parent
     if workers < 1:
@@ -616,6 +618,8 @@ def run_search(
     resolved config as ``<root>/best_config.yaml`` (``train.py --config`` reads it) and return its path."""
     if trials < 1 or workers < 1:
         raise SpecError(f"--trials and --workers must be >= 1, got {trials} and {workers}")
+    require("ray.tune", "sweep")
+    require("optuna", "sweep")
     spec, base, space = load_search(spec_path)
     name = spec.get("name", pathlib.Path(spec_path).stem)
     root = pathlib.Path(root) if root is not None else pathlib.Path("runs") / "tune" / name
@@ -826,7 +830,7 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
 def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     """Evaluation success (top) and episode steps (bottom) against timesteps, one column per scenario: one line
     per cell and method (mean over seeds), seeds shaded (min to max)."""
-    import matplotlib
+    matplotlib = require("matplotlib", "viz")
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

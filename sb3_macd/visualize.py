@@ -13,6 +13,7 @@ from sb3_macd.envs import make_scenario
 from sb3_macd.envs.base import Scenario
 from sb3_macd.envs.render import render_frame
 from sb3_macd.evaluation import EVAL_SEED, policy_pass
+from sb3_macd.extras import require
 from sb3_macd.runs import read_jsonl
 
 #: what --render and --attention accept
@@ -104,7 +105,7 @@ def record_episode(
         images = [Image.fromarray(f) for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     else:
-        import imageio.v2 as imageio
+        imageio = require("imageio.v2", "viz")
 
         # H.264 wants even sides; the frames are 480 x 524.
         with imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=4, quality=8) as writer:
@@ -145,8 +146,7 @@ def attention_plot(
     one panel per hop (heads averaged) with kept, dropped and out-of-range agents told apart and, with
     ``over_episode``, the distribution of its last-hop attention per agent over the whole episode (Fig. 5).
     Return the last-hop attention row at the chosen step."""
-    import matplotlib
-
+    matplotlib = require("matplotlib", "viz")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
@@ -231,8 +231,7 @@ def read_evaluations(model_path: str | pathlib.Path) -> list[dict[str, Any]]:
 
 def learning_curves_plot(curves: dict[str, list[dict[str, Any]]], path: str | pathlib.Path) -> None:
     """Evaluation success and steps against timesteps, one line per run (labels are the keys)."""
-    import matplotlib
-
+    matplotlib = require("matplotlib", "viz")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

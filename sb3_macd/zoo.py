@@ -18,15 +18,17 @@ import pathlib
 import sys
 import tempfile
 
+from sb3_macd.extras import MissingExtraError, require
+
 HYPERPARAMS = pathlib.Path(__file__).parent / "configs" / "zoo" / "macdppo.yml"
 
 
 def register_algo() -> None:
     """Add ``macdppo`` to rl-zoo3's algorithm table (requires ``pip install rl_zoo3``)."""
     try:
-        from rl_zoo3.utils import ALGOS
-    except ImportError:
-        raise SystemExit("the rl-zoo3 route needs rl_zoo3: pip install rl_zoo3 (or sb3-macd[zoo])") from None
+        ALGOS = require("rl_zoo3.utils", "zoo").ALGOS
+    except MissingExtraError as error:
+        raise SystemExit(str(error)) from None
     from sb3_macd.ppo import MACDPPO
 
     ALGOS["macdppo"] = MACDPPO

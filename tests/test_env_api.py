@@ -4,7 +4,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from mpe2 import simple_spread_v3, simple_tag_v3
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import EvalCallback
@@ -13,6 +12,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import sb3_macd
 from sb3_macd import joint_agents_v0, make_vec_env, parallel_env
+from sb3_macd.envs.mpe2_compat import mpe2_env
+
+simple_spread, simple_tag = mpe2_env("simple_spread"), mpe2_env("simple_tag")  # v3 before mpe2 1.2, v4 since
 
 SCENARIOS = [("navigation", dict(n_agents=4)), ("predator_prey", dict(n_predators=3, n_preys=1))]
 
@@ -48,7 +50,7 @@ def test_joint_wrapper_passes_gymnasium_and_sb3_checkers(name, kwargs):
 
 
 def test_joint_wrapper_on_mpe2_simple_spread():
-    env = joint_agents_v0(simple_spread_v3.parallel_env(N=3, max_cycles=10))
+    env = joint_agents_v0(simple_spread.parallel_env(N=3, max_cycles=10))
     gym_check_env(env, skip_render_check=True)
     sb3_check_env(env)
     obs, _ = env.reset(seed=0)
@@ -66,7 +68,7 @@ def test_joint_wrapper_on_one_team_of_simple_tag_with_a_comm_function():
         return 0
 
     env = joint_agents_v0(
-        simple_tag_v3.parallel_env(num_adversaries=3, num_good=1, max_cycles=5),
+        simple_tag.parallel_env(num_adversaries=3, num_good=1, max_cycles=5),
         team="adversary",
         other_policy=prey_policy,
         comm_fn=lambda e: np.ones((3, 3)),
@@ -81,11 +83,11 @@ def test_joint_wrapper_on_one_team_of_simple_tag_with_a_comm_function():
 
 def test_joint_wrapper_bad_inputs():
     with pytest.raises(ValueError, match="other_policy"):
-        joint_agents_v0(simple_tag_v3.parallel_env(), team="adversary")
+        joint_agents_v0(simple_tag.parallel_env(), team="adversary")
     with pytest.raises(ValueError, match="identical agents"):
-        joint_agents_v0(simple_tag_v3.parallel_env(), other_policy=lambda a, o: 0)
+        joint_agents_v0(simple_tag.parallel_env(), other_policy=lambda a, o: 0)
     with pytest.raises(ValueError, match="selects no agent"):
-        joint_agents_v0(simple_spread_v3.parallel_env(), team="predator")
+        joint_agents_v0(simple_spread.parallel_env(), team="predator")
     env = joint_agents_v0(parallel_env("navigation", n_agents=3))
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(3,\)"):

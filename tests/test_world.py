@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
-from mpe2 import simple_spread_v3, simple_tag_v3
 
+from sb3_macd.envs.mpe2_compat import mpe2_env
 from sb3_macd.envs.world import BatchedWorld
+
+simple_spread, simple_tag = mpe2_env("simple_spread"), mpe2_env("simple_tag")  # v3 before mpe2 1.2, v4 since
 
 
 def world_like(mpe_world, n_envs=1):
@@ -43,7 +45,7 @@ def run_both(mpe_env, positions, velocities, actions_per_step):
 
 
 def test_collisions_match_mpe2_simple_spread():
-    env = simple_spread_v3.parallel_env(N=4, max_cycles=100)
+    env = simple_spread.parallel_env(N=4, max_cycles=100)
     env.reset(seed=0)
     # Agents (size 0.15 in mpe2) start overlapping in pairs and drive into each other.
     pos = np.array([[0.0, 0.0], [0.2, 0.05], [-0.5, 0.5], [-0.35, 0.45], [0.9, 0.9], [-0.9, -0.9], [0.5, -0.5], [0.0, 0.8]])
@@ -56,7 +58,7 @@ def test_collisions_match_mpe2_simple_spread():
 
 
 def test_bodies_obstacles_and_speed_limits_match_mpe2_simple_tag():
-    env = simple_tag_v3.parallel_env(num_good=1, num_adversaries=3, num_obstacles=2, max_cycles=100)
+    env = simple_tag.parallel_env(num_good=1, num_adversaries=3, num_obstacles=2, max_cycles=100)
     env.reset(seed=1)
     # 3 predators, 1 prey, 2 obstacles; a predator starts inside an obstacle, the prey touches a predator.
     pos = np.array([[0.0, 0.0], [0.5, 0.5], [-0.5, 0.3], [0.1, 0.05], [0.55, 0.4], [-0.8, -0.8]])

@@ -1,0 +1,98 @@
+"""Packaging: every package directory is a package (so a wheel holds it), the console scripts are the CLI, a
+missing extra is a one-line error that names it, and mpe2's envs are found under either version's names."""
+
+import configparser
+import pathlib
+import sys
+
+import pytest
+
+import sb3_macd
+from sb3_macd.cli import evaluate_main, train_main
+from sb3_macd.envs.mpe2_compat import mpe2_env
+from sb3_macd.extras import EXTRAS, MissingExtraError, require
+
+ROOT = pathlib.Path(sb3_macd.__file__).parent
+SETUP = configparser.ConfigParser()
+SETUP.read(ROOT.parent / "setup.cfg")
+
+
+def test_every_source_folder_is_a_package():
+    # setup.cfg's ``packages = find:`` leaves a folder without __init__.py out of the wheel.
+    for folder in {p.parent for p in ROOT.rglob("*.py")}:
+        assert (folder / "__init__.py").is_file(), f"{folder} has no __init__.py: the wheel would leave it out"
+
+
+def test_console_scripts_are_the_cli():
+    scripts = dict(line.split(" = ") for line in SETUP["options.entry_points"]["console_scripts"].strip().splitlines())
+    assert scripts == {"sb3-macd-train": "sb3_macd.cli:train_main", "sb3-macd-evaluate": "sb3_macd.cli:evaluate_main"}
+
+
+def test_heavy_parts_are_extras_not_core():
+    core = SETUP["options"]["install_requires"]
+    extras = SETUP["options.extras_require"]
+    for heavy, extra in (("ray", "sweep"), ("optuna", "sweep"), ("matplotlib", "viz"), ("imageio", "viz"), ("rl_zoo3", "zoo")):
+        assert heavy not in core, f"{heavy} belongs in the [{extra}] extra"
+        assert heavy in extras[extra]
+    assert set(EXTRAS) <= set(extras), "every extra named in an error message must exist"
+
+
+@pytest.fixture
+def without(monkeypatch):
+    """Make modules unimportable, as if their extra were not installed."""
+
+    def block(*names):
+        for name in names:
+            for loaded in [m for m in sys.modules if m == name or m.startswith(name + ".")]:
+                monkeypatch.delitem(sys.modules, loaded)
+            monkeypatch.setitem(sys.modules, name, None)  # import raises ImportError(name=name)
+
+    return block
+
+
+def test_require_names_the_extra(without):
+    without("matplotlib")
+    with pytest.raises(MissingExtraError, match=r"pip install 'sb3-macd\[viz\]'"):
+        require("matplotlib", "viz")
+
+
+def test_train_sweep_without_ray_is_one_line(without, capsys, tmp_path):
+    without("ray")
+    with pytest.raises(SystemExit) as stop:
+        train_main(["--sweep", str(ROOT / "sweeps" / "smoke.yaml"), "--out", str(tmp_path / "sweep")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "sb3-macd[sweep]" in err
+    assert not (tmp_path / "sweep").exists(), "nothing is written before the missing extra is reported"
+
+
+def test_evaluate_plot_without_matplotlib_is_one_line_before_any_episode(without, capsys, tmp_path):
+    without("matplotlib")
+    with pytest.raises(SystemExit) as stop:
+        evaluate_main(
+            [str(ROOT.parent / "models" / "navigation_n6_macd.zip"), "--plot", str(tmp_path / "curves.png"), "--episodes", "1"]
+        )
+    assert stop.value.code == 2
+    out = capsys.readouterr()
+    assert out.out == "" and len(out.err.strip().splitlines()) == 1 and "sb3-macd[viz]" in out.err
+
+
+def test_mpe2_env_takes_the_newest_version():
+    spread = mpe2_env("simple_spread")
+    assert spread.__name__ in ("mpe2.simple_spread_v3", "mpe2.simple_spread_v4")
+    assert mpe2_env("simple_tag").__name__.rsplit("_v", 1)[1] == spread.__name__.rsplit("_v", 1)[1]
+    with pytest.raises(ValueError, match="no environment 'simple_nothing'"):
+        mpe2_env("simple_nothing")
+
+
+def test_readme_python_examples_run(tmp_path, monkeypatch):
+    """Every ```python block of the README, as written, but for the training budget (seconds, not minutes)."""
+    import re
+
+    readme = (ROOT.parent / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert len(blocks) >= 2
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        exec(compile(block.replace("model.learn(100_000)", "model.learn(512)"), "README.md", "exec"), {})
+    assert (tmp_path / "macd.zip").is_file()
