@@ -94,5 +94,9 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
     assert len(blocks) >= 2
     monkeypatch.chdir(tmp_path)
     for block in blocks:
-        exec(compile(block.replace("model.learn(100_000)", "model.learn(512)"), "README.md", "exec"), {})
+        tiny = block.replace("model.learn(100_000)", "model.learn(512)").replace(
+            'MACDPPO("MACDPolicy", env,', 'MACDPPO("MACDPolicy", env, n_steps=32, batch_size=256, n_epochs=1,'
+        )
+        assert tiny.count("n_steps=32") == block.count('MACDPPO("MACDPolicy", env,')
+        exec(compile(tiny, "README.md", "exec"), {})
     assert (tmp_path / "macd.zip").is_file()
