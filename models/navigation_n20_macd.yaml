@@ -1,11 +1,17 @@
 env: navigation
 env_kwargs:
+  # the first design's observation slots (these defaults changed)
+  k_agents: 4
+  k_landmarks: 4
   n_agents: 20
 method: macd
 seed: 0
 n_envs: 32
 total_timesteps: 1500000
 policy_kwargs:
+  # the first design: a flat observation MLP and one pooled team value
+  critic: team
+  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4

@@ -6,6 +6,7 @@ from collections.abc import Callable, Generator
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.buffers import DictRolloutBuffer
 
 
@@ -53,3 +54,68 @@ class EdgeNoiseRolloutBuffer(DictRolloutBuffer):
         if not self.noise_stored or self._flat_noise is None or self.last_indices is None:
             return None
         return self._flat_noise[self.last_indices]
+
+
+class AgentRolloutBuffer(EdgeNoiseRolloutBuffer):
+    """The rollout with per-agent credit: each agent's reward, value and log-probability, and per-agent GAE.
+
+    SB3's own arrays still hold the team's view (reward and value: the agents' mean; log-probability: the joint
+    one), so that SB3's logging and tools read them as usual; ``MACDPPO`` trains on the agents' arrays.
+    """
+
+    def reset(self) -> None:
+        super().reset()
+        shape = (self.buffer_size, self.n_envs, self.obs_shape["comm"][-1])
+        self.agent_rewards = np.zeros(shape, dtype=np.float32)
+        self.agent_values = np.zeros(shape, dtype=np.float32)
+        self.agent_log_probs = np.zeros(shape, dtype=np.float32)
+        self.agent_advantages = np.zeros(shape, dtype=np.float32)
+        self.agent_returns = np.zeros(shape, dtype=np.float32)
+        self._flat_agent: dict[str, np.ndarray] | None = None
+
+    def add_agents(
+        self,
+        obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        agent_rewards: np.ndarray,
+        episode_start: np.ndarray,
+        agent_values: th.Tensor,
+        agent_log_probs: th.Tensor,
+    ) -> None:
+        """One step: rewards, values and log-probabilities of shape ``(n_envs, N)``."""
+        pos = self.pos
+        self.agent_rewards[pos] = agent_rewards
+        self.agent_values[pos] = agent_values.cpu().numpy()
+        self.agent_log_probs[pos] = agent_log_probs.cpu().numpy()
+        team_reward = agent_rewards.mean(-1)
+        self.add(obs, action, team_reward, episode_start, agent_values.mean(-1, keepdim=True), agent_log_probs.sum(-1))
+
+    def compute_agent_returns(self, last_values: th.Tensor, dones: np.ndarray) -> None:
+        """GAE(lambda) per agent (SB3's recursion with an agent axis); SB3's team arrays get the agents' means."""
+        last_values = last_values.cpu().numpy()
+        last_gae = np.zeros_like(last_values)
+        for step in reversed(range(self.buffer_size)):
+            if step == self.buffer_size - 1:
+                next_non_terminal, next_values = 1.0 - dones.astype(np.float32), last_values
+            else:
+                next_non_terminal, next_values = 1.0 - self.episode_starts[step + 1], self.agent_values[step + 1]
+            next_non_terminal = next_non_terminal[:, None]
+            delta = self.agent_rewards[step] + self.gamma * next_values * next_non_terminal - self.agent_values[step]
+            last_gae = delta + self.gamma * self.gae_lambda * next_non_terminal * last_gae
+            self.agent_advantages[step] = last_gae
+        self.agent_returns = self.agent_advantages + self.agent_values
+        self.advantages = self.agent_advantages.mean(-1)
+        self.returns = self.agent_returns.mean(-1)
+
+    def get(self, batch_size: int | None = None) -> Generator[Any, None, None]:
+        if not self.generator_ready:
+            names = ("agent_values", "agent_log_probs", "agent_advantages", "agent_returns")
+            self._flat_agent = {name: self.swap_and_flatten(getattr(self, name)) for name in names}
+        yield from super().get(batch_size)
+
+    def agent_arrays_of_last_samples(self) -> dict[str, np.ndarray]:
+        """``agent_values``, ``agent_log_probs``, ``agent_advantages``, ``agent_returns``, ``(batch, N)`` each, in
+        the order of the last batch ``get`` returned."""
+        if self._flat_agent is None or self.last_indices is None:
+            raise RuntimeError("call get() first")
+        return {name: array[self.last_indices] for name, array in self._flat_agent.items()}

@@ -6,7 +6,11 @@ Data flow, batched over ``(batch, agents)`` with weights shared by all agents::
                   --MLP--> hidden, fixed edges                  (comm="range" | "full" | "none")
     node features (B, N, H) --SCN, K hops over kept edges--> agent states (B, N, H)
     agent states --actor head (per agent)--> logits (B, N, 5)
-    agent states --mean+max pool--> critic --> value (B, 1)
+    agent states + mean/max pool --critic (per agent)--> values (B, N)   (critic="agent", the default)
+    agent states --mean+max pool--> critic --> value (B, 1)               (critic="team", the first design)
+
+With an observation layout (``obs_layout``, what ``make_vec_env``'s scenarios give), each agent's encoder attends
+over every entity it observes (:class:`~sb3_macd.nn.entities.EntitySetEncoder`) instead of reading a flat vector.
 """
 
 from __future__ import annotations
@@ -25,10 +29,13 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 from torch.distributions import Categorical
 
-from sb3_macd.nn.cdn import CDNOutput, CognitionDifferenceNetwork, mlp
+from sb3_macd.nn.cdn import CDNOutput, CognitionDifferenceNetwork
+from sb3_macd.nn.entities import EntitySetEncoder
+from sb3_macd.nn.layers import mlp
 from sb3_macd.nn.scn import SoftCommunicationNetwork
 
 COMM_MODES = ("cdn", "range", "full", "none")
+CRITICS = ("agent", "team")
 
 
 class SharedCategoricalDistribution(MultiCategoricalDistribution):
@@ -94,6 +101,8 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
     :param edge_threshold: initial threshold of the monotone f (``"cdn"``)
     :param kl_norm: normalise the cognition difference by its running in-range mean before f (``"cdn"``)
     :param detach_kl: the policy's gradient through the edges stops at the cognition difference (``"cdn"``)
+    :param obs_layout: the per-agent observation's entity layout (``scenario.obs_layout.to_json()``), read as a
+        set of entities; None: a flat vector through an MLP
     """
 
     def __init__(
@@ -109,6 +118,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         edge_threshold: float = 1.0,
         kl_norm: bool = True,
         detach_kl: bool = False,
+        obs_layout: dict[str, Any] | None = None,
     ) -> None:
         check_joint_space(observation_space)
         super().__init__(observation_space, features_dim=hidden_dim)
@@ -117,6 +127,8 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         self.comm = comm
         obs_dim = observation_space["obs"].shape[1]
         self.obs_dim = obs_dim
+        if obs_layout is not None and EntitySetEncoder(obs_layout, 4).obs_dim != obs_dim:
+            raise ValueError(f"obs_layout {obs_layout} describes observations of another width than {obs_dim}")
         if comm == "cdn":
             self.cdn = CognitionDifferenceNetwork(
                 obs_dim,
@@ -127,10 +139,13 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
                 edge_threshold=edge_threshold,
                 kl_norm=kl_norm,
                 detach_kl=detach_kl,
+                obs_layout=obs_layout,
             )
             self.node = mlp([hidden_dim + cognition_dim, hidden_dim], last_activation=True)
-        else:
+        elif obs_layout is None:
             self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
+        else:
+            self.encoder = EntitySetEncoder(obs_layout, hidden_dim)
         self.scn = SoftCommunicationNetwork(hidden_dim, n_heads, n_hops)
 
     def communicate(
@@ -162,13 +177,19 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
 
 
 class AgentHeads(nn.Module):
-    """The policy's "mlp_extractor": per-agent actor latent and a pooled, centralised critic latent."""
+    """The policy's "mlp_extractor": a per-agent actor latent, and a critic latent that is per agent (its own state
+    after the hops and the team's mean and max pooled states; ``critic="agent"``) or the team's (the pooled states
+    alone, one value per team; ``critic="team"``)."""
 
-    def __init__(self, hidden_dim: int) -> None:
+    def __init__(self, hidden_dim: int, critic: str = "agent") -> None:
         super().__init__()
+        if critic not in CRITICS:
+            raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
+        self.critic_mode = critic
         self.latent_dim_pi = self.latent_dim_vf = hidden_dim
         self.actor = mlp([hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
-        self.critic = mlp([2 * hidden_dim, hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
+        width = 3 * hidden_dim if critic == "agent" else 2 * hidden_dim
+        self.critic = mlp([width, hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
 
     def forward(self, states: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         return self.forward_actor(states), self.forward_critic(states)
@@ -178,13 +199,56 @@ class AgentHeads(nn.Module):
 
     def forward_critic(self, states: th.Tensor) -> th.Tensor:
         # Mean and max over agents: invariant to their order and defined at any N (eq. 15's centralised Q).
-        return self.critic(th.cat([states.mean(dim=1), states.amax(dim=1)], dim=-1))
+        team = th.cat([states.mean(dim=1), states.amax(dim=1)], dim=-1)
+        if self.critic_mode == "team":
+            return self.critic(team)  # (B, H)
+        return self.critic(th.cat([states, team.unsqueeze(1).expand(-1, states.shape[1], -1)], dim=-1))  # (B, N, H)
+
+
+class ValueNorm(nn.Module):
+    """Running mean and variance of the critic's targets, as MAPPO's ValueNorm: the per-agent critic learns
+    normalised returns, and values are de-normalised for GAE and for SB3. Debiased exponential averages, updated
+    once per rollout; saved with the weights.
+
+    :param beta: weight of the past per update
+    """
+
+    def __init__(self, beta: float = 0.99, epsilon: float = 1e-5) -> None:
+        super().__init__()
+        self.beta, self.epsilon = beta, epsilon
+        self.register_buffer("running_mean", th.zeros(()))
+        self.register_buffer("running_mean_sq", th.zeros(()))
+        self.register_buffer("debias", th.zeros(()))
+
+    def mean_std(self) -> tuple[th.Tensor, th.Tensor]:
+        debias = self.debias.clamp_min(self.epsilon)
+        mean, mean_sq = self.running_mean / debias, self.running_mean_sq / debias
+        return mean, (mean_sq - mean * mean).clamp_min(1e-2).sqrt()
+
+    @th.no_grad()
+    def update(self, targets: th.Tensor) -> None:
+        targets = targets.detach().to(self.running_mean.dtype)
+        self.running_mean.mul_(self.beta).add_((1 - self.beta) * targets.mean())
+        self.running_mean_sq.mul_(self.beta).add_((1 - self.beta) * (targets * targets).mean())
+        self.debias.mul_(self.beta).add_(1 - self.beta)
+
+    def normalize(self, x: th.Tensor) -> th.Tensor:
+        if self.debias <= 0:
+            return x
+        mean, std = self.mean_std()
+        return (x - mean) / std
+
+    def denormalize(self, x: th.Tensor) -> th.Tensor:
+        if self.debias <= 0:
+            return x
+        mean, std = self.mean_std()
+        return x * std + mean
 
 
 class EvaluatedActions(NamedTuple):
     """``MACDPolicy.evaluate_actions_detailed`` output: everything ``MACDPPO.train`` needs from one pass."""
 
-    values: th.Tensor  #: (B,)
+    values: th.Tensor  #: (B,) team values, or (B, N) normalised agent values (critic="agent")
     agent_log_prob: th.Tensor  #: (B, N)
     agent_entropy: th.Tensor  #: (B, N)
     comm: CommOutput
@@ -247,6 +311,12 @@ class MACDPolicy(ActorCriticPolicy):
     :param edge_threshold: initial threshold of the monotone f, in units of the running in-range KL scale
     :param kl_norm: normalise ``log(1 + KL)`` by its running in-range mean before f
     :param detach_kl: the policy's gradient through the edges moves f only, never the cognitions
+    :param obs_layout: the observation's entity layout (``scenario.obs_layout.to_json()``): the encoders attend
+        over every observed entity; None reads the flat vector with an MLP (the first design's models)
+    :param critic: ``"agent"``, a value per agent (its state after the hops plus the pooled team states) learning
+        normalised returns (:class:`ValueNorm`), for per-agent GAE and ratios in ``MACDPPO``; ``"team"``, one
+        pooled value per team (the first design's models). ``MACDPPO`` makes new models with ``"agent"`` and the
+        env's layout; these defaults are the first design's, so that its zips load in plain SB3 as they are
     :param kwargs: the rest of ``ActorCriticPolicy``'s arguments (``ortho_init``, ``optimizer_kwargs``, ...)
     """
 
@@ -265,9 +335,14 @@ class MACDPolicy(ActorCriticPolicy):
         edge_threshold: float = 1.0,
         kl_norm: bool = True,
         detach_kl: bool = False,
+        obs_layout: dict[str, Any] | None = None,
+        critic: str = "team",
         **kwargs: Any,
     ) -> None:
         check_joint_space(observation_space)
+        if critic not in CRITICS:
+            raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
+        self.critic = critic
         n_agents = observation_space["obs"].shape[0]
         if not isinstance(action_space, spaces.MultiDiscrete) or len(set(action_space.nvec.tolist())) != 1:
             raise ValueError(f"MACDPolicy needs MultiDiscrete([n] * N) actions, got {action_space}")
@@ -285,6 +360,7 @@ class MACDPolicy(ActorCriticPolicy):
             edge_threshold=edge_threshold,
             kl_norm=kl_norm,
             detach_kl=detach_kl,
+            obs_layout=obs_layout,
         )
         super().__init__(
             observation_space, action_space, lr_schedule, features_extractor_class=MACDFeaturesExtractor, **kwargs
@@ -293,9 +369,11 @@ class MACDPolicy(ActorCriticPolicy):
     def _build(self, lr_schedule: Schedule) -> None:
         self.action_dist = SharedCategoricalDistribution(self.action_space.nvec.tolist())
         hidden = self.features_dim
-        self.mlp_extractor = AgentHeads(hidden)
+        self.mlp_extractor = AgentHeads(hidden, self.critic)
         self.action_net = nn.Linear(hidden, int(self.action_space.nvec[0]))  # per agent, any N
         self.value_net = nn.Linear(hidden, 1)
+        if self.critic == "agent":
+            self.value_norm = ValueNorm()
         if self.ortho_init:
             for module, gain in (
                 (self.features_extractor, np.sqrt(2)),
@@ -315,6 +393,7 @@ class MACDPolicy(ActorCriticPolicy):
         data.pop("features_extractor_class")
         data.pop("net_arch")
         data.update(data.pop("features_extractor_kwargs"))  # comm, hidden_dim, ... as our own arguments
+        data["critic"] = self.critic
         return data
 
     @property
@@ -325,14 +404,35 @@ class MACDPolicy(ActorCriticPolicy):
     def _run(
         self, obs: PyTorchObs, deterministic: bool, edge_noise: th.Tensor | None = None
     ) -> tuple[SharedCategoricalDistribution, th.Tensor, CommOutput]:
+        """Distribution, raw values (team: ``(B, 1)``; agent: normalised ``(B, N)``) and the communication."""
         preprocessed = {key: value.float() for key, value in obs.items()}
         out = self.features_extractor.communicate(preprocessed, deterministic=deterministic, edge_noise=edge_noise)
         latent_pi, latent_vf = self.mlp_extractor(out.states)
         distribution = self.action_dist.proba_distribution(self.action_net(latent_pi))
-        return distribution, self.value_net(latent_vf), out
+        values = self.value_net(latent_vf)
+        return distribution, values.squeeze(-1) if self.critic == "agent" else values, out
+
+    def agent_values(self, raw: th.Tensor) -> th.Tensor:
+        """De-normalised per-agent values ``(B, N)`` from ``_run``'s raw agent values."""
+        return self.value_norm.denormalize(raw)
+
+    def team_values(self, raw: th.Tensor) -> th.Tensor:
+        """What SB3 sees as the value, ``(B, 1)``: the team's value (agent critic: the mean of the agents')."""
+        if self.critic == "agent":
+            return self.agent_values(raw).mean(-1, keepdim=True)
+        return raw
+
+    def act(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """For per-agent rollouts: sampled actions ``(B, N)``, de-normalised agent values and log-probs ``(B, N)``
+        (agent critic only)."""
+        distribution, values, out = self._run(obs, deterministic=False)
+        self.rollout_edge_noise = None if out.cdn is None else self.features_extractor.cdn.last_edge_noise
+        actions = distribution.get_actions()
+        return actions, self.agent_values(values), distribution.agent_log_prob(actions)
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         distribution, values, out = self._run(obs, deterministic)
+        values = self.team_values(values)
         # The noise of the edges these actions were taken with, for the rollout buffer (other passes, such as
         # SB3's value bootstrap at a time limit, draw their own noise and must not replace it).
         self.rollout_edge_noise = None if out.cdn is None or deterministic else self.features_extractor.cdn.last_edge_noise
@@ -347,7 +447,7 @@ class MACDPolicy(ActorCriticPolicy):
                 "terms: load the model with sb3_macd.MACDPPO.load to train it (PPO.load is fine for acting)"
             )
         distribution, values, _ = self._run(obs, deterministic=False)
-        return values, distribution.log_prob(actions), distribution.entropy()
+        return self.team_values(values), distribution.log_prob(actions), distribution.entropy()
 
     def evaluate_actions_detailed(
         self, obs: PyTorchObs, actions: th.Tensor, edge_noise: th.Tensor | None = None
@@ -357,7 +457,8 @@ class MACDPolicy(ActorCriticPolicy):
         :param edge_noise: the rollout's edge noise (``"cdn"``): the edges are those the actions were taken with
         """
         distribution, values, out = self._run(obs, deterministic=False, edge_noise=edge_noise)
-        return EvaluatedActions(values.flatten(), distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
+        values = values if self.critic == "agent" else values.flatten()
+        return EvaluatedActions(values, distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
 
     @contextlib.contextmanager
     def at_team_size(self, n_agents: int) -> Iterator[None]:
@@ -392,8 +493,12 @@ class MACDPolicy(ActorCriticPolicy):
         return self._run(obs, deterministic=False)[0]
 
     def predict_values(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Values; ``deterministic`` also uses the posterior mean cognition and the argmax edges."""
-        return self._run(obs, deterministic=deterministic)[1]
+        """The team's values ``(B, 1)``; ``deterministic`` also uses the posterior mean cognition and the argmax edges."""
+        return self.team_values(self._run(obs, deterministic=deterministic)[1])
+
+    def predict_agent_values(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Per-agent values ``(B, N)`` (agent critic), de-normalised."""
+        return self.agent_values(self._run(obs, deterministic=deterministic)[1])
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._run(observation, deterministic)[0].get_actions(deterministic=deterministic)

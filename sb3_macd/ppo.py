@@ -13,9 +13,9 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
-from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 
-from sb3_macd.buffers import EdgeNoiseRolloutBuffer
+from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer
 from sb3_macd.nn.cdn import in_range_candidates
 from sb3_macd.policies import MACDPolicy
 
@@ -30,13 +30,18 @@ class MACDPPO(PPO):
     normalisation, gradient clipping, and its logging keys, plus ``train/cd_loss``, ``train/cd_recon``,
     ``train/cd_kl``, ``comm/kept_edge_fraction`` and ``comm/mean_degree``.
 
-    :param ratio_mode: ``"agent"`` clips each agent's probability ratio separately against the shared team
-        advantage and averages the clipped objectives (as MAPPO); ``"joint"`` clips the ratio of the joint
-        action's probability (SB3's behaviour for MultiDiscrete), the default: on navigation it had the higher
-        learning curve in each of 3 seeds at N=6 (1M steps) and at N=3 (500k, where it also reached success
-        sooner), and its updates are cheaper (benchmarks/RESULTS.md, ``ratio_mode.py``).
-        In both modes the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale
-        with N.
+    **Credit.** New models get a value per agent (``MACDPolicy(critic="agent")``): the rollout keeps each agent's
+    own reward (the env's ``info["agent_reward"]``; any team-level change a wrapper made to the reward, such as a
+    success bonus, is added to every agent), the returns are GAE per agent, the critic learns them normalised
+    (MAPPO's ValueNorm), and each agent's probability ratio is clipped against its own advantage (Algorithm 1's
+    r = (r_1, ..., r_N); MAPPO's and TRANSFER's reference PPO). Models of the first design have one pooled team
+    value (``critic="team"``), trained as before. New models also read the env's observation layout
+    (``obs_layout``) so that each agent attends over every entity it observes.
+
+    :param ratio_mode: with the team critic: ``"agent"`` clips each agent's probability ratio separately against
+        the shared team advantage; ``"joint"`` (its default) clips the ratio of the joint action's probability
+        (SB3's behaviour for MultiDiscrete). With the agent critic only ``"agent"`` applies (its default).
+        In every mode the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
     :param cd_kl_weight: weight of the prior term inside the VAE loss, ``L_cd = recon + cd_kl_weight * KL(q || p)``
         (1: the paper's eq. 19). Below 1 (a beta-VAE) the cognitions stay informative: with the L2
@@ -75,7 +80,7 @@ class MACDPPO(PPO):
         env: Any,
         cd_coef: float = 0.05,
         cd_kl_weight: float = 1.0,
-        ratio_mode: str = "joint",
+        ratio_mode: str | None = None,
         comm_coef: float = 0.0,
         target_kept_fraction: float | None = 0.4,
         lagrange_lr: float = 0.5,
@@ -85,8 +90,8 @@ class MACDPPO(PPO):
         store_edge_noise: bool = True,
         **kwargs: Any,
     ) -> None:
-        if ratio_mode not in RATIO_MODES:
-            raise ValueError(f"ratio_mode must be one of {RATIO_MODES}, got {ratio_mode!r}")
+        if ratio_mode is not None and ratio_mode not in RATIO_MODES:
+            raise ValueError(f"ratio_mode must be one of {RATIO_MODES} or None, got {ratio_mode!r}")
         for name, value in (("cd_coef", cd_coef), ("cd_kl_weight", cd_kl_weight), ("comm_coef", comm_coef),
                             ("lagrange_lr", lagrange_lr)):  # fmt: skip
             if not value >= 0:
@@ -101,7 +106,6 @@ class MACDPPO(PPO):
             raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
         self.cd_coef = float(cd_coef)
         self.cd_kl_weight = float(cd_kl_weight)
-        self.ratio_mode = ratio_mode
         self.comm_coef = float(comm_coef)
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
         self.lagrange_lr = float(lagrange_lr)
@@ -119,11 +123,29 @@ class MACDPPO(PPO):
             # Recorded explicitly, so that load() can tell these models from those saved before f had a choice.
             policy_kwargs.setdefault("edge_fn", "monotone")
             policy_kwargs.setdefault("kl_norm", True)
+        if _is_macd_policy(policy):
+            # The current design, recorded explicitly (MACDPolicy's own defaults are the first design's).
+            policy_kwargs.setdefault("critic", "agent")
+            if "obs_layout" not in policy_kwargs:
+                policy_kwargs["obs_layout"] = env_obs_layout(env)
+        critic = policy_kwargs.get("critic", "team") if _is_macd_policy(policy) else "team"
+        if ratio_mode is None:
+            ratio_mode = "agent" if critic == "agent" else "joint"
+        if critic == "agent" and ratio_mode != "agent":
+            raise ValueError("with per-agent values (critic='agent') each agent's ratio is clipped: ratio_mode='agent'")
+        self.ratio_mode = ratio_mode
         if _is_macd_policy(policy) and isinstance(getattr(env, "observation_space", None), spaces.Dict):
-            kwargs.setdefault("rollout_buffer_class", EdgeNoiseRolloutBuffer)
+            kwargs.setdefault("rollout_buffer_class", AgentRolloutBuffer if critic == "agent" else EdgeNoiseRolloutBuffer)
         super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)
 
     def _setup_model(self) -> None:
+        ours = (None, EdgeNoiseRolloutBuffer, AgentRolloutBuffer)
+        dict_obs = isinstance(self.observation_space, spaces.Dict)
+        if _is_macd_policy(self.policy_class) and dict_obs and self.rollout_buffer_class in ours:
+            # The buffer follows the critic (a loaded model's recorded buffer class may be the other one).
+            agent = (self.policy_kwargs or {}).get("critic", "team") == "agent"
+            self.rollout_buffer_class = AgentRolloutBuffer if agent else EdgeNoiseRolloutBuffer
+            self.ratio_mode = "agent" if agent else (self.ratio_mode or "joint")
         super()._setup_model()
         self._attach_noise_source()
 
@@ -182,6 +204,44 @@ class MACDPPO(PPO):
             self._attach_noise_source()
         super().set_env(env, force_reset)
 
+    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        """SB3's ``collect_rollouts``; with per-agent values (:class:`AgentRolloutBuffer`) it keeps every agent's
+        reward, value and log-probability, bootstraps each agent at a time limit, and computes per-agent GAE."""
+        if not isinstance(rollout_buffer, AgentRolloutBuffer):
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        assert self._last_obs is not None, "No previous observation was provided"
+        policy = self.policy
+        policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        n_steps = 0
+        while n_steps < n_rollout_steps:
+            with th.no_grad():
+                actions, values, log_probs = policy.act(obs_as_tensor(self._last_obs, self.device))
+            actions_np = actions.cpu().numpy()
+            new_obs, rewards, dones, infos = env.step(actions_np)
+            self.num_timesteps += env.num_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            agent_rewards = per_agent_rewards(rewards, infos, values.shape[-1])
+            for idx in np.flatnonzero(dones):
+                if infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
+                    terminal_obs = policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+                    with th.no_grad():
+                        agent_rewards[idx] += self.gamma * policy.predict_agent_values(terminal_obs)[0].cpu().numpy()
+            rollout_buffer.add_agents(self._last_obs, actions_np, agent_rewards, self._last_episode_starts, values, log_probs)
+            self._last_obs = new_obs
+            self._last_episode_starts = dones
+        with th.no_grad():
+            last_values = policy.predict_agent_values(obs_as_tensor(new_obs, self.device))
+        rollout_buffer.compute_agent_returns(last_values, dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
     def train(self) -> None:
         if not isinstance(self.policy, MACDPolicy):
             return super().train()
@@ -204,9 +264,21 @@ class MACDPPO(PPO):
         if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer) and policy.comm_mode == "cdn":
             stored = self.rollout_buffer.noise_of_last_samples()
             edge_noise = None if stored is None else th.as_tensor(stored, device=self.device)
-        old_agent_log_prob = (
-            self._agent_log_probs(data.observations, actions, edge_noise) if self.ratio_mode == "agent" else None
-        )
+        agent_credit = isinstance(self.rollout_buffer, AgentRolloutBuffer) and policy.critic == "agent"
+        if agent_credit:
+            arrays = {
+                k: th.as_tensor(v, device=self.device) for k, v in self.rollout_buffer.agent_arrays_of_last_samples().items()
+            }
+            policy.value_norm.update(arrays["agent_returns"])
+            # The critic's targets and old values in the updated normalisation (MAPPO's ValueNorm order).
+            targets = policy.value_norm.normalize(arrays["agent_returns"])
+            old_values_all = policy.value_norm.normalize(arrays["agent_values"])
+            advantages_all, old_agent_log_prob = arrays["agent_advantages"], arrays["agent_log_probs"]
+        else:
+            targets, old_values_all, advantages_all = data.returns, data.old_values, data.advantages
+            old_agent_log_prob = (
+                self._agent_log_probs(data.observations, actions, edge_noise) if self.ratio_mode == "agent" else None
+            )
 
         logs: dict[str, list[float]] = {
             k: [] for k in "entropy pg value clip cd recon prior kept degree p_keep p_messages kl kl_med".split()
@@ -222,13 +294,13 @@ class MACDPPO(PPO):
                 obs = {key: value[idx] for key, value in data.observations.items()}
                 noise = None if edge_noise is None else edge_noise[idx]
                 evaluated = policy.evaluate_actions_detailed(obs, actions[idx], edge_noise=noise)
-                advantages = data.advantages[idx]
+                advantages = advantages_all[idx]  # (B,) team, or (B, N) per agent
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
                 if old_agent_log_prob is not None:
                     log_ratio = evaluated.agent_log_prob - old_agent_log_prob[idx]  # (B, N)
-                    adv = advantages.unsqueeze(1)
+                    adv = advantages if agent_credit else advantages.unsqueeze(1)
                 else:
                     log_ratio = evaluated.agent_log_prob.sum(-1) - data.old_log_prob[idx]  # (B,)
                     adv = advantages
@@ -239,9 +311,9 @@ class MACDPPO(PPO):
 
                 values = evaluated.values
                 if clip_range_vf is not None:
-                    old_values = data.old_values[idx]
+                    old_values = old_values_all[idx]
                     values = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
-                value_loss = F.mse_loss(data.returns[idx], values)
+                value_loss = F.mse_loss(targets[idx], values)
                 logs["value"].append(value_loss.item())
 
                 entropy_loss = -evaluated.agent_entropy.mean()
@@ -290,7 +362,11 @@ class MACDPPO(PPO):
             if not continue_training:
                 break
 
-        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        if agent_credit:
+            buffer = self.rollout_buffer
+            explained_var = explained_variance(buffer.agent_values.flatten(), buffer.agent_returns.flatten())
+        else:
+            explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
         record = self.logger.record
         record("train/entropy_loss", np.mean(logs["entropy"]))
         record("train/policy_gradient_loss", np.mean(logs["pg"]))
@@ -403,6 +479,29 @@ class MACDPPO(PPO):
         if isinstance(path, io.BufferedIOBase):
             path.seek(0)
         return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
+
+
+def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_agents: int) -> np.ndarray:
+    """Each agent's reward of a step, ``(n_envs, N)``: the reward the wrappers passed on (the team's) plus the
+    agent's own deviation from the team mean (``info["agent_reward"]``). With shared rewards that is the team's
+    reward for everyone; a team-level bonus a wrapper added reaches every agent. Envs with no ``agent_reward``
+    give every agent the team's reward."""
+    out = np.repeat(np.asarray(team_rewards, dtype=np.float32)[:, None], n_agents, axis=1)
+    for idx, info in enumerate(infos):
+        own = info.get("agent_reward")
+        if own is not None:
+            own = np.asarray(own, dtype=np.float32)
+            out[idx] += own - own.mean()
+    return out
+
+
+def env_obs_layout(env: Any) -> dict[str, Any] | None:
+    """The JSON form of the env's observation layout (``make_vec_env``'s scenarios have one), or None."""
+    try:
+        layout = env.get_attr("obs_layout", [0])[0] if hasattr(env, "get_attr") else env.unwrapped.obs_layout
+    except (AttributeError, TypeError):
+        return None
+    return layout.to_json() if hasattr(layout, "to_json") else None
 
 
 def check_normalisation(env: Any) -> None:

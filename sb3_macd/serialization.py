@@ -47,7 +47,21 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
             path.seek(0)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: its data entry is not a JSON object")
+    _record_legacy_slots(data)
     return data
+
+
+def _record_legacy_slots(data: dict[str, Any]) -> None:
+    """Models of the first design record no ``obs_layout``: they were trained with that design's few observation
+    slots (4 agents and 4 landmarks, ...), which their scenario record then names, so that they still run."""
+    from sb3_macd.envs import SCENARIOS
+
+    policy_kwargs, scenario = data.get("policy_kwargs"), data.get("scenario_config")
+    if not isinstance(policy_kwargs, dict) or "obs_layout" in policy_kwargs or not isinstance(scenario, dict):
+        return
+    cls = SCENARIOS.get(scenario.get("env"))
+    if cls is not None and isinstance(scenario.get("env_kwargs", {}), dict):
+        scenario["env_kwargs"] = {**cls.legacy_slots, **scenario.get("env_kwargs", {})}
 
 
 def read_extra(path: str | os.PathLike, name: str) -> dict[str, Any] | None:

@@ -148,6 +148,7 @@ class JointAgentsEnv(gym.Env):
         )
         terminated = team_left and not truncated
         info = self._info(infos, stepped[0]) if stepped else {}
+        info["agent_reward"] = np.array([rewards.get(a, 0.0) for a in self.team], dtype=np.float64)
         return self._joint_obs(observations), reward, terminated, truncated, info
 
     def render(self) -> Any:

@@ -8,7 +8,8 @@
 algorithm table before it imports ``--gym-packages``, so no package can add an algorithm from there. This module
 adds ``macdppo`` to that table, imports ``sb3_macd`` (which registers the envs), passes our hyperparameters
 (``sb3_macd/configs/zoo/macdppo.yml``) unless ``--conf-file`` is given, and hands over to rl-zoo3.
-``enjoy --model ZIP`` runs any model zip (rl-zoo3 itself looks for one in its log-folder layout).
+``enjoy --model ZIP`` runs any model zip (rl-zoo3 itself looks for one in its log-folder layout), on the scenario
+arguments it was trained with unless ``--env-kwargs`` says otherwise.
 """
 
 from __future__ import annotations
@@ -41,6 +42,21 @@ def _flag_value(argv: list[str], *names: str) -> str | None:
     return None
 
 
+def with_recorded_env_kwargs(argv: list[str], model: str) -> list[str]:
+    """``argv`` with the scenario arguments the model was trained with (its observation slots, say) added to
+    ``--env-kwargs`` where the command line does not set them."""
+    from sb3_macd.training import load_scenario_config
+
+    recorded = (load_scenario_config(model) or {}).get("env_kwargs", {})
+    if "--env-kwargs" not in argv:
+        argv = [*argv, "--env-kwargs"]
+    start = argv.index("--env-kwargs") + 1
+    end = next((i for i in range(start, len(argv)) if argv[i].startswith("-")), len(argv))
+    given = {pair.split(":", 1)[0] for pair in argv[start:end]}
+    added = [f"{key}:{value!r}" for key, value in recorded.items() if key not in given]
+    return argv[:end] + added + argv[end:]
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in ("train", "enjoy"):
@@ -69,6 +85,7 @@ def main(argv: list[str] | None = None) -> None:
             rest = rest[:i] + rest[i + 2 :]
             if not os.path.isfile(model):
                 raise SystemExit(f"no such model file: {model}")
+            rest = with_recorded_env_kwargs(rest, model)
             algo = _flag_value(rest, "--algo") or "macdppo"
             env_name = EnvironmentName(_flag_value(rest, "--env") or "sb3_macd/Navigation-v0")
             target = pathlib.Path(folder) / algo / f"{env_name}.zip"

@@ -82,6 +82,7 @@ def test_a_communication_cost_lowers_the_kept_fraction():
             n_epochs=4,
             learning_rate=1e-2,
             comm_coef=comm_coef,
+            target_kept_fraction=None,  # the cost alone: the default budget would hold both runs near 0.4
             seed=0,
             **TINY,
         )
@@ -228,9 +229,18 @@ def test_evaluation_tables_carry_the_message_columns():
 def _approx_kls(store_noise: bool) -> list[float]:
     from sb3_macd.training import warm_start
 
-    env = make_vec_env("navigation", 4, seed=0, n_agents=15)
+    # The trained policy is a first-design model: its observation slots, flat encoder and team value.
+    env = make_vec_env("navigation", 4, seed=0, n_agents=15, k_agents=4, k_landmarks=4)
     model = MACDPPO(
-        "MACDPolicy", env, n_steps=32, batch_size=128, n_epochs=1, seed=0, learning_rate=0.0, store_edge_noise=store_noise
+        "MACDPolicy",
+        env,
+        n_steps=32,
+        batch_size=128,
+        n_epochs=1,
+        seed=0,
+        learning_rate=0.0,
+        store_edge_noise=store_noise,
+        policy_kwargs=dict(critic="team", obs_layout=None),
     )
     warm_start(model, MACDPPO.load(PRE_FILTER_MODEL, env=env))  # a trained policy, a fresh f
     logs = []

@@ -28,9 +28,9 @@ def nav(n_envs=4, n_agents=4, seed=0, **kwargs):
 
 
 @pytest.mark.parametrize("comm", COMM_MODES)
-@pytest.mark.parametrize("ratio_mode", ["agent", "joint"])
-def test_every_method_learns_briefly(comm, ratio_mode):
-    model = small_model(nav(), ratio_mode=ratio_mode, policy_kwargs=dict(comm=comm))
+@pytest.mark.parametrize("critic, ratio_mode", [("agent", "agent"), ("team", "agent"), ("team", "joint")])
+def test_every_method_learns_briefly(comm, critic, ratio_mode):
+    model = small_model(nav(), ratio_mode=ratio_mode, policy_kwargs=dict(comm=comm, critic=critic))
     model.learn(128)
     assert model.num_timesteps >= 128
     assert model.policy.comm_mode == comm

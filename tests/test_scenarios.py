@@ -15,7 +15,8 @@ def place(scenario, positions, velocities=None):
 
 def test_observation_width_does_not_depend_on_team_size():
     widths = {Navigation(n_agents=n).obs_dim for n in (1, 6, 15, 20, 29)}
-    assert widths == {4 + 5 * 4 + 3 * 4}
+    assert widths == {4 + 5 * 32 + 3 * 32}  # 32 slots per kind: everything in range up to N = 32
+    assert Navigation(n_agents=6, k_agents=4, k_landmarks=4).obs_dim == 4 + 5 * 4 + 3 * 4  # the first design
     widths = {PredatorPrey(n_predators=p, n_preys=q).obs_dim for p, q in ((3, 1), (5, 2), (7, 2), (7, 4))}
     assert len(widths) == 1
 

@@ -1,5 +1,9 @@
 env: predator_prey
 env_kwargs:
+  # the first design's observation slots (these defaults changed)
+  k_predators: 3
+  k_preys: 2
+  k_obstacles: 2
   n_predators: 7
   n_preys: 2
   n_obstacles: 2
@@ -10,6 +14,9 @@ seed: 0
 n_envs: 32
 total_timesteps: 600000
 policy_kwargs:
+  # the first design: a flat observation MLP and one pooled team value
+  critic: team
+  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4

@@ -37,7 +37,6 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE): at 1 every posterior collapsed onto the prior within 400k steps
   # (prior KL 0.0003, in-range KL 0.0000), and the filter read numerical noise (RESULTS.md, "The recipe").
   cd_kl_weight: 0.1
-  ratio_mode: joint
   # Communication budget: a Lagrange multiplier holds the expected messages per agent per step at most at 2.5
   # (never binding at N=3, where an agent has at most 2 others in range; about 0.6 of the candidates at N=6).
   target_kept_fraction: null

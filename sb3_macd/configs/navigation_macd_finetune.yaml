@@ -37,7 +37,6 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapse onto the
   # prior and the filter reads noise (benchmarks/RESULTS.md, "The recipe"). The shipped N=6 model predates it.
   cd_kl_weight: 0.1
-  ratio_mode: joint
   # No communication budget at N=6: the monotone f alone keeps about half of the in-range edges, in fewer steps
   # than with a budget (benchmarks/RESULTS.md, "The filter's trade-off", nav6; the shipped model, kept 0.53:
   # sweeps/n6_filter.yaml). Larger teams hold the expected kept fraction at 0.4 (sweeps/table1.yaml, the other

@@ -37,7 +37,6 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapsed onto
   # the prior and the 3v1 model's filter dropped every edge (benchmarks/RESULTS.md, "The recipe").
   cd_kl_weight: 0.1
-  ratio_mode: joint
   # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
   target_kept_fraction: 0.4
   lagrange_lr: 0.5

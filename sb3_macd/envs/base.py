@@ -10,6 +10,38 @@ import numpy as np
 
 from sb3_macd.envs.world import N_ACTIONS, BatchedWorld, pairwise_distance
 
+#: Observation slots per entity kind by default: every entity within detection range is seen while a kind has
+#: at most this many members (navigation N <= 32; the paper's largest team is 29).
+ALL_IN_RANGE = 32
+
+
+@dataclass(frozen=True)
+class ObsLayout:
+    """How one agent's observation vector is laid out, so that a network can read it as a set of entities.
+
+    ``own`` features first, then for each kind ``(name, width, slots)``: ``slots`` entities of ``width``
+    features each, nearest first, the last feature a visibility flag (1 real, 0 padding; padding comes last).
+    """
+
+    own: int
+    kinds: tuple[tuple[str, int, int], ...]
+
+    @property
+    def width(self) -> int:
+        return self.own + sum(width * slots for _, width, slots in self.kinds)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"own": self.own, "kinds": [list(kind) for kind in self.kinds]}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> ObsLayout:
+        try:
+            return cls(int(data["own"]), tuple((str(n), int(w), int(k)) for n, w, k in data["kinds"]))
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(
+                f"obs_layout must be {{'own': int, 'kinds': [[name, width, slots], ...]}}, got {data!r}"
+            ) from None
+
 
 @dataclass
 class StepResult:
@@ -84,6 +116,8 @@ class Scenario:
 
     name: ClassVar[str] = ""
     agent_prefix: ClassVar[str] = "agent"
+    #: the slot counts of the first design (4 agents, 4 landmarks, ...), which its saved models were trained with
+    legacy_slots: ClassVar[dict[str, int]] = {}
 
     def __init__(
         self,
@@ -116,7 +150,11 @@ class Scenario:
 
     # -- to be defined by scenarios --------------------------------------------------------------
     n_agents: int
-    obs_dim: int
+    obs_layout: ObsLayout
+
+    @property
+    def obs_dim(self) -> int:
+        return self.obs_layout.width
 
     def _make_world(self) -> BatchedWorld:
         raise NotImplementedError

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from sb3_macd.envs.base import Scenario, nearest_visible
+from sb3_macd.envs.base import ALL_IN_RANGE, ObsLayout, Scenario, nearest_visible
 from sb3_macd.envs.world import BatchedWorld
 
 
@@ -28,15 +28,19 @@ class Navigation(Scenario):
     Shared reward: minus the mean distance of the optimal agent-landmark matching. Success: every
     matched distance below ``success_distance`` (0.1); the episode then terminates.
 
-    Observation of agent i (width ``4 + 5 * k_agents + 3 * k_landmarks``, independent of N): own velocity
-    and position; the ``k_agents`` nearest other agents within ``detection_range`` as relative position,
-    relative velocity and a visibility flag; the ``k_landmarks`` nearest visible landmarks as relative
-    position and flag. Missing slots are zero.
+    Observation of agent i (width ``4 + 5 * k_agents + 3 * k_landmarks``, independent of N; its
+    :class:`ObsLayout` is ``obs_layout``): own velocity and position; the other agents within
+    ``detection_range``, nearest first, as relative position, relative velocity and a visibility flag; the
+    landmarks within range as relative position and flag. Missing slots are zero. With the default 32 slots
+    per kind an agent sees every agent and landmark in range (the paper's Definition 2) up to N = 32.
 
     :param n_agents: team size N (and number of landmarks)
-    :param k_agents: observed neighbour slots
-    :param k_landmarks: observed landmark slots
+    :param k_agents: observed neighbour slots (4 in the first design)
+    :param k_landmarks: observed landmark slots (4 in the first design)
     :param success_distance: a landmark counts as covered below this distance
+    :param reward: ``"shared"`` (the paper's: every agent gets the team's reward, minus the mean matched
+        distance) or ``"matched"`` (each agent gets minus its own distance in the optimal matching; the agents'
+        rewards average to the team's). The team reward, what SB3 sees, is the same either way.
     """
 
     name = "navigation"
@@ -44,6 +48,7 @@ class Navigation(Scenario):
     agent_size = 0.05
     landmark_size = 0.05
     agent_accel = 5.0  # MPE's default sensitivity
+    legacy_slots = {"k_agents": 4, "k_landmarks": 4}
 
     def __init__(
         self,
@@ -52,21 +57,25 @@ class Navigation(Scenario):
         detection_range: float = 1.0,
         comm_range: float = 1.5,
         max_steps: int = 50,
-        k_agents: int = 4,
-        k_landmarks: int = 4,
+        k_agents: int = ALL_IN_RANGE,
+        k_landmarks: int = ALL_IN_RANGE,
         arena_size: float = 1.0,
         success_distance: float = 0.1,
+        reward: str = "shared",
         seed: int | None = None,
     ) -> None:
         if int(n_agents) < 1:
             raise ValueError(f"n_agents must be >= 1, got {n_agents}")
         if int(k_agents) < 0 or int(k_landmarks) < 0:
             raise ValueError(f"k_agents and k_landmarks must be >= 0, got {k_agents}, {k_landmarks}")
+        if reward not in ("shared", "matched"):
+            raise ValueError(f"reward must be 'shared' or 'matched', got {reward!r}")
         self.n_agents = int(n_agents)
         self.k_agents = int(k_agents)
         self.k_landmarks = int(k_landmarks)
         self.success_distance = float(success_distance)
-        self.obs_dim = 4 + 5 * self.k_agents + 3 * self.k_landmarks
+        self.reward = reward
+        self.obs_layout = ObsLayout(4, (("agent", 5, self.k_agents), ("landmark", 3, self.k_landmarks)))
         super().__init__(n_envs, detection_range, comm_range, max_steps, arena_size, seed)
 
     def _make_world(self) -> BatchedWorld:
@@ -119,4 +128,6 @@ class Navigation(Scenario):
         #: fraction of landmarks covered after the last step, per env (read by training-time reward shaping)
         self.coverage = covered.mean(axis=1)
         success = covered.all(axis=1)
+        if self.reward == "matched":
+            return -matched, success, {}
         return np.repeat(reward[:, None], self.n_agents, axis=1), success, {}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_macd.envs.base import Scenario, nearest_visible
+from sb3_macd.envs.base import ALL_IN_RANGE, ObsLayout, Scenario, nearest_visible
 from sb3_macd.envs.world import _ACTION_DIRECTIONS, N_ACTIONS, BatchedWorld
 
 
@@ -28,11 +28,13 @@ class PredatorPrey(Scenario):
 
     Observation of a predator (width ``4 + 5 * k_predators + 5 * k_preys + 3 * k_obstacles``): own velocity
     and position; nearest visible other predators and remaining preys (relative position, relative velocity,
-    flag); nearest visible obstacles (relative position, flag); zero-padded.
+    flag); nearest visible obstacles (relative position, flag); zero-padded. The default slots (32 predators, 8
+    preys, 8 obstacles; 3 / 2 / 2 in the first design) show every entity in range for the paper's teams.
     """
 
     name = "predator_prey"
     agent_prefix = "predator"
+    legacy_slots = {"k_predators": 3, "k_preys": 2, "k_obstacles": 2}
 
     def __init__(
         self,
@@ -43,9 +45,9 @@ class PredatorPrey(Scenario):
         detection_range: float = 1.0,
         comm_range: float = 1.5,
         max_steps: int = 100,
-        k_predators: int = 3,
-        k_preys: int = 2,
-        k_obstacles: int = 2,
+        k_predators: int = ALL_IN_RANGE,
+        k_preys: int = 8,
+        k_obstacles: int = 8,
         arena_size: float = 1.0,
         capture_reward: float = 10.0,
         shaping: float = 0.1,
@@ -73,7 +75,8 @@ class PredatorPrey(Scenario):
         self.capture_reward = float(capture_reward)
         self.shaping = float(shaping)
         self.prey_noise = float(prey_noise)
-        self.obs_dim = 4 + 5 * self.k_predators + 5 * self.k_preys + 3 * self.k_obstacles
+        kinds = (("predator", 5, self.k_predators), ("prey", 5, self.k_preys), ("obstacle", 3, self.k_obstacles))
+        self.obs_layout = ObsLayout(4, kinds)
         self.prey_slice = slice(self.n_predators, self.n_predators + self.n_preys)
         self.obstacle_slice = slice(self.n_predators + self.n_preys, self.n_predators + self.n_preys + self.n_obstacles)
         super().__init__(n_envs, detection_range, comm_range, max_steps, arena_size, seed)

@@ -32,7 +32,8 @@ class MultiAgentVecEnv(VecEnv):
     action ``MultiDiscrete([5] * N)``, reward the **mean** of the agents' rewards. Finished episodes are reset
     automatically; their final observation is in ``infos[i]["terminal_observation"]``, a time-limit end is
     flagged ``infos[i]["TimeLimit.truncated"] = True``, and the final info also holds ``success``, ``steps``,
-    ``mean_reward`` (the paper's per-step reward), ``agent_rewards`` and scenario extras (``captures``).
+    ``mean_reward`` (the paper's per-step reward), ``agent_rewards`` and scenario extras (``captures``). Every
+    step's info holds the agents' own rewards of that step, ``agent_reward`` (shape ``(N,)``).
 
     :param scenario: a batched scenario with ``scenario.n_envs`` envs
     :param render_mode: ``"rgb_array"`` or ``None``
@@ -77,6 +78,8 @@ class MultiAgentVecEnv(VecEnv):
                 infos[b]["TimeLimit.truncated"] = bool(result.truncated[b])
             obs[finished] = self.scenario.reset(finished)
             comm[finished] = self.scenario.communication(finished)
+        for info, agent_reward in zip(infos, result.rewards):
+            info["agent_reward"] = agent_reward  # (N,): per-agent credit (MACDPPO); SB3 sees the team's mean
         reward = result.rewards.mean(axis=1).astype(np.float32)
         return {"obs": obs, "comm": comm}, reward, done, infos
 

@@ -9,19 +9,11 @@ import torch as th
 import torch.nn.functional as F
 from torch import nn
 
+from sb3_macd.nn.entities import EntitySetEncoder, masked_reconstruction_loss
+from sb3_macd.nn.layers import mlp
+
 #: The map f from a cognition difference to the keep-minus-drop logit margin (eq. 11).
 EDGE_FNS = ("monotone", "mlp")
-
-
-def mlp(sizes: list[int], activation: type[nn.Module] = nn.ReLU, last_activation: bool = False) -> nn.Sequential:
-    """Fully connected layers ``sizes[0] -> ... -> sizes[-1]`` with ``activation`` between them."""
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2 or last_activation:
-            # In place when it can be: a Linear's backward does not need its output (20% faster per layer).
-            layers.append(activation(inplace=True) if activation is nn.ReLU else activation())
-    return nn.Sequential(*layers)
 
 
 def pairwise_gaussian_kl(mu: th.Tensor, logvar: th.Tensor) -> th.Tensor:
@@ -136,6 +128,9 @@ class CognitionDifferenceNetwork(nn.Module):
     All weights are shared across agents, so the module runs at any team size.
 
     :param obs_dim: width ``D`` of one agent's observation
+    :param obs_layout: the observation's entity layout (:class:`~sb3_macd.nn.entities.EntitySetEncoder`): the
+        encoder attends over the observed entities and the reconstruction covers the visible ones only; None: a
+        plain MLP over the flat vector (the first design, and envs with no layout)
     :param hidden_dim: encoder/decoder width
     :param cognition_dim: size ``C`` of the cognition vector
     :param edge_hidden: width of the map ``f`` (``edge_fn="mlp"`` only)
@@ -165,6 +160,7 @@ class CognitionDifferenceNetwork(nn.Module):
         kl_norm: bool = True,
         kl_norm_momentum: float = 0.01,
         detach_kl: bool = False,
+        obs_layout: dict | None = None,
     ) -> None:
         super().__init__()
         if tau <= 0:
@@ -183,7 +179,11 @@ class CognitionDifferenceNetwork(nn.Module):
             #: running mean of log(1 + KL) over in-range pairs: the unit of f's input
             self.register_buffer("kl_scale", th.ones(()))
         self.logvar_range = logvar_range
-        self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
+        self.obs_layout = obs_layout
+        if obs_layout is None:
+            self.encoder: nn.Module = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
+        else:
+            self.encoder = EntitySetEncoder(obs_layout, hidden_dim)
         self.posterior = nn.Linear(hidden_dim, 2 * cognition_dim)
         self.decoder = mlp([cognition_dim, hidden_dim, obs_dim])
         self.edge_fn = MonotoneEdgeGate(edge_threshold) if edge_fn == "monotone" else MLPEdgeMap(edge_hidden)
@@ -221,7 +221,10 @@ class CognitionDifferenceNetwork(nn.Module):
         else:
             cognition = mu + (0.5 * logvar).exp() * th.randn_like(mu)
         recon = self.decoder(cognition)
-        recon_loss = (recon - obs).pow(2).sum(-1).mean()
+        if self.obs_layout is None:
+            recon_loss = (recon - obs).pow(2).sum(-1).mean()
+        else:
+            recon_loss = masked_reconstruction_loss(recon, obs, self.obs_layout)
         prior_kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1).mean()
 
         kl = pairwise_gaussian_kl(mu.detach(), logvar.detach()) if self.detach_kl else pairwise_gaussian_kl(mu, logvar)

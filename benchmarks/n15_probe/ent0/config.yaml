@@ -1,11 +1,17 @@
 env: navigation
 env_kwargs:
+  # the first design's observation slots (these defaults changed)
+  k_agents: 4
+  k_landmarks: 4
   n_agents: 15
 method: transfer
 seed: 0
 n_envs: 32
 total_timesteps: 3000000
 policy_kwargs:
+  # the first design: a flat observation MLP and one pooled team value
+  critic: team
+  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4

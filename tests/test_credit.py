@@ -1,0 +1,142 @@
+"""The current design: every entity in range as a set, and per-agent credit (values, GAE, ratios, ValueNorm)."""
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+
+from sb3_macd import MACDPPO, make_vec_env
+from sb3_macd.buffers import AgentRolloutBuffer
+from sb3_macd.envs import make_scenario
+from sb3_macd.nn.entities import EntitySetEncoder
+from sb3_macd.policies import ValueNorm
+from sb3_macd.ppo import per_agent_rewards
+
+
+def test_agents_see_every_landmark_and_agent_in_range_at_n29():
+    scenario = make_scenario("navigation", n_envs=8, seed=3, n_agents=29)
+    obs = scenario.reset()
+    pos = scenario.world.pos
+    agents, landmarks = pos[:, :29], pos[:, 29:]
+    # Independent count: distances by broadcasting, not the scenario's memoised geometry.
+    d_al = np.linalg.norm(agents[:, :, None] - landmarks[:, None], axis=-1)
+    d_aa = np.linalg.norm(agents[:, :, None] - agents[:, None], axis=-1)
+    in_range_landmarks = (d_al <= 1.0).sum(-1)
+    in_range_agents = (d_aa <= 1.0).sum(-1) - 1
+    layout = scenario.obs_layout
+    own, (_, wa, ka), (_, wl, kl) = layout.own, *layout.kinds
+    agent_flags = obs[..., own : own + wa * ka].reshape(8, 29, ka, wa)[..., -1]
+    landmark_flags = obs[..., own + wa * ka :].reshape(8, 29, kl, wl)[..., -1]
+    np.testing.assert_array_equal(landmark_flags.sum(-1), in_range_landmarks)
+    np.testing.assert_array_equal(agent_flags.sum(-1), in_range_agents)
+    assert in_range_landmarks.max() > 4, "the first design's 4 slots would have hidden some"
+
+
+def test_entity_encoder_is_a_set_function_independent_of_the_slot_count():
+    th.manual_seed(0)
+    small = {"own": 4, "kinds": [["agent", 5, 3], ["landmark", 3, 4]]}
+    big = {"own": 4, "kinds": [["agent", 5, 6], ["landmark", 3, 9]]}
+    enc_small, enc_big = EntitySetEncoder(small, 16), EntitySetEncoder(big, 16)
+    enc_big.load_state_dict(enc_small.state_dict())  # the same weights fit any slot count
+
+    def observation(layout, agents, landmarks, order):
+        own = np.array([0.1, -0.2, 0.3, 0.4])
+        blocks = [own]
+        for entities, (_, width, slots) in zip((agents, landmarks), layout["kinds"]):
+            block = np.zeros((slots, width))
+            for s, e in enumerate(order(entities)):
+                block[s, :-1], block[s, -1] = e, 1.0
+            blocks.append(block.ravel())
+        return th.tensor(np.concatenate(blocks), dtype=th.float32).view(1, 1, -1)
+
+    rng = np.random.default_rng(0)
+    agents, landmarks = rng.normal(size=(2, 4)), rng.normal(size=(3, 2))
+    a = enc_small(observation(small, agents, landmarks, lambda e: e))
+    b = enc_big(observation(big, agents, landmarks, lambda e: e[::-1]))  # other order, more padding
+    th.testing.assert_close(a, b)
+    c = enc_small(observation(small, agents[:1], landmarks, lambda e: e))
+    assert not th.allclose(a, c), "a seen agent must change the encoding"
+
+
+def test_matched_rewards_average_to_the_shared_team_reward():
+    shared = make_scenario("navigation", n_envs=4, seed=1, n_agents=5)
+    matched = make_scenario("navigation", n_envs=4, seed=1, n_agents=5, reward="matched")
+    shared.reset(), matched.reset()
+    actions = np.random.default_rng(0).integers(0, 5, (4, 5))
+    r_shared, r_matched = shared.step(actions).rewards, matched.step(actions).rewards
+    np.testing.assert_allclose(r_matched.mean(1), r_shared[:, 0])
+    assert np.ptp(r_matched, axis=1).max() > 0 and np.ptp(r_shared, axis=1).max() == 0
+
+
+def test_per_agent_rewards_keep_the_wrappers_team_reward_and_each_agents_deviation():
+    infos = [{"agent_reward": np.array([-1.0, -3.0])}, {}]
+    out = per_agent_rewards(np.array([-2.0 + 5.0, 7.0]), infos, 2)  # env 0: a bonus of +5 added by a wrapper
+    np.testing.assert_allclose(out, [[4.0, 2.0], [7.0, 7.0]])
+
+
+def test_agent_gae_equals_sb3s_gae_run_on_each_agent_alone():
+    steps, envs, n = 7, 3, 4
+    rng = np.random.default_rng(0)
+    obs_space = spaces.Dict({"obs": spaces.Box(-1, 1, (n, 2)), "comm": spaces.Box(0, 1, (n, n))})
+    act_space = spaces.MultiDiscrete([5] * n)
+    buffer = AgentRolloutBuffer(steps, obs_space, act_space, gamma=0.9, gae_lambda=0.8, n_envs=envs)
+    rewards, values = rng.normal(size=(steps, envs, n)), rng.normal(size=(steps, envs, n))
+    starts = rng.random((steps, envs)) < 0.3
+    for t in range(steps):
+        obs = {"obs": np.zeros((envs, n, 2)), "comm": np.zeros((envs, n, n))}
+        buffer.add_agents(obs, np.zeros((envs, n)), rewards[t], starts[t], th.tensor(values[t]), th.zeros(envs, n))
+    last, dones = rng.normal(size=(envs, n)), rng.random(envs) < 0.5
+    buffer.compute_agent_returns(th.tensor(last), dones)
+    for i in range(n):  # SB3's own GAE, one agent at a time
+        single = RolloutBuffer(steps, spaces.Box(-1, 1, (1,)), spaces.Discrete(5), gamma=0.9, gae_lambda=0.8, n_envs=envs)
+        for t in range(steps):
+            single.add(
+                np.zeros((envs, 1)),
+                np.zeros((envs, 1)),
+                rewards[t, :, i],
+                starts[t],
+                th.tensor(values[t, :, i : i + 1]),
+                th.zeros(envs),
+            )
+        single.compute_returns_and_advantage(th.tensor(last[:, i : i + 1]), dones)
+        np.testing.assert_allclose(buffer.agent_advantages[..., i], single.advantages, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(buffer.agent_returns[..., i], single.returns, rtol=1e-5, atol=1e-5)
+
+
+def test_value_norm_tracks_the_targets_and_inverts():
+    norm = ValueNorm(beta=0.9)
+    x = th.tensor([0.0, 1.0])
+    th.testing.assert_close(norm.normalize(x), x)  # before any update: identity
+    targets = th.randn(10_000) * 5.0 - 30.0
+    for _ in range(3):
+        norm.update(targets)
+    mean, std = norm.mean_std()
+    assert abs(mean.item() + 30.0) < 0.3 and abs(std.item() - 5.0) < 0.2
+    th.testing.assert_close(norm.denormalize(norm.normalize(targets)), targets, rtol=1e-5, atol=1e-4)
+
+
+@pytest.mark.parametrize("comm", ["cdn", "range"])
+def test_new_models_have_agent_values_and_sb3_sees_the_team_mean(comm):
+    env = make_vec_env("navigation", 4, seed=0, n_agents=3)
+    model = MACDPPO("MACDPolicy", env, n_steps=16, batch_size=32, n_epochs=1, policy_kwargs=dict(comm=comm, hidden_dim=16))
+    assert model.policy.critic == "agent" and isinstance(model.rollout_buffer, AgentRolloutBuffer)
+    assert model.policy_kwargs["obs_layout"] == env.scenario.obs_layout.to_json()
+    model.learn(64)
+    assert model.policy.value_norm.debias > 0, "the critic's targets were normalised"
+    obs, _ = model.policy.obs_to_tensor(env.reset())
+    with th.no_grad():
+        team = model.policy.predict_values(obs, deterministic=True)
+        agents = model.policy.predict_agent_values(obs, deterministic=True)
+    assert team.shape == (4, 1) and agents.shape == (4, 3)
+    th.testing.assert_close(team, agents.mean(-1, keepdim=True))
+    with pytest.raises(ValueError, match="ratio_mode='agent'"):
+        MACDPPO("MACDPolicy", env, ratio_mode="joint")
+
+
+def test_first_design_models_still_load_and_run_with_their_slots():
+    model = MACDPPO.load("models/navigation_n6_macd.zip")
+    assert model.policy.critic == "team" and model.observation_space["obs"].shape == (6, 36)
+    from sb3_macd.training import load_scenario_config
+
+    assert load_scenario_config("models/navigation_n6_macd.zip")["env_kwargs"]["k_landmarks"] == 4
