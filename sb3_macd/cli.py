@@ -11,6 +11,7 @@ from typing import Any
 
 from sb3_macd.evaluation import EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.seeds import check_training_seed
 
 TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
 
@@ -35,6 +36,38 @@ def _team_overrides(args: argparse.Namespace, env: str) -> dict[str, int]:
     if wrong:
         raise ValueError(f"{', '.join(TEAM_FLAGS[k] for k in wrong)} does not apply to {env}")
     return overrides
+
+
+#: flags of --sweep / --tune only
+GRID_FLAGS = {"sweep", "tune", "trials", "workers", "address"}
+#: the flags each mode honours; any other flag given there is refused with one line (:func:`refuse_unused`)
+TRAIN_MODES = {
+    "--sweep": {"sweep", "out", "workers", "address", "threads", "device", "verbose", "trust_model", "no_progress"},
+    "--tune": {"tune", "out", "trials", "workers", "address", "threads", "no_progress"},
+}
+EVALUATE_SWEEP_FLAGS = {"sweep", "episodes", "seed", "format", "out", "plot", "threads"}
+#: flags that only mean something beside another one
+REQUIRES = {"show_comm_range": "render", "agent": "attention"}
+
+
+def refuse_unused(parser: argparse.ArgumentParser, args: argparse.Namespace, mode: str, honoured: set[str]) -> None:
+    """Raise a ``ValueError`` naming the first flag that was given (differs from its default) but that ``mode``
+    does not honour, or that needs a flag that was not given (:data:`REQUIRES`)."""
+    for action in parser._actions:
+        dest, value = action.dest, getattr(args, action.dest, None)
+        unset = (None, False, [])
+        if dest == "help" or value == action.default or (value in unset and action.default in unset):
+            continue
+        flag = action.option_strings[-1] if action.option_strings else dest
+        if dest not in honoured:
+            raise ValueError(f"{flag} does not apply {mode}")
+        needed = REQUIRES.get(dest)
+        if needed and getattr(args, needed, None) in (None, False):
+            raise ValueError(f"{flag} needs --{needed.replace('_', '-')}")
+
+
+def _dests(parser: argparse.ArgumentParser) -> set[str]:
+    return {a.dest for a in parser._actions if a.dest != "help"}
 
 
 def _set_threads(threads: int | None) -> None:
@@ -88,35 +121,29 @@ def train_parser() -> argparse.ArgumentParser:
     grid.add_argument(
         "--tune", metavar="SPACE.yaml", help="hyperparameter search (Optuna + ASHA), e.g. sb3_macd/sweeps/tune_navigation.yaml"
     )
-    grid.add_argument("--trials", type=_positive_int, default=16, help="--tune: number of trials (default 16)")
-    grid.add_argument("--workers", type=_positive_int, default=1, help="trials at once (torch threads split between them)")
+    grid.add_argument("--trials", type=_positive_int, help="--tune: number of trials (default 16)")
+    grid.add_argument("--workers", type=_positive_int, help="trials at once (default 1; torch threads split between them)")
     grid.add_argument("--address", metavar="HOST:PORT", help="join a running Ray cluster instead of starting one here")
     return p
-
-
-#: train.py flags that describe a single run, and so do not combine with --sweep / --tune
-SINGLE_RUN_FLAGS = ("env", "n_agents", "n_predators", "n_preys", "method", "timesteps", "seed", "n_envs", "config", "resume",
-                    "init_from", "curriculum", "eval_freq", "eval_episodes", "save_freq", "env_kwargs", "seeds",
-                    "stop_success", "max_minutes")  # fmt: skip
 
 
 def grid_main(args: argparse.Namespace) -> int:
     """``train.py --sweep`` and ``train.py --tune``."""
     from sb3_macd import experiments
 
-    mode = "--sweep" if args.sweep else "--tune"
     if args.sweep and args.tune:
         raise ValueError("pass one of --sweep and --tune")
+    mode = "--sweep" if args.sweep else "--tune"
+    refuse_unused(train_parser(), args, f"with {mode} (the spec says it)", TRAIN_MODES[mode])
     require("ray.tune", "sweep")
     if args.tune:
         require("optuna", "sweep")
-    given = [f"--{k.replace('_', '-')}" for k in SINGLE_RUN_FLAGS if getattr(args, k) is not None]
-    if given:
-        raise ValueError(f"{given[0]} sets a single run; with {mode} the spec says it")
+    workers = args.workers or 1
     if args.sweep:
         spec, cells = experiments.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
-        print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({args.workers} at a time)")
-        status = experiments.run_sweep(args.sweep, args.out, args.workers, args.address, args.threads)
+        print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({workers} at a time)")
+        options = {"device": args.device, "verbose": args.verbose, "trusted": args.trust_model}
+        status = experiments.run_sweep(args.sweep, args.out, workers, args.address, args.threads, options)
         failed = {k: v for k, v in status.items() if v not in ("done", "not finished")}
         unfinished = [k for k, v in status.items() if v == "not finished"]
         print(f"{list(status.values()).count('done')} of {len(status)} cells done")
@@ -126,7 +153,7 @@ def grid_main(args: argparse.Namespace) -> int:
             print(f"not finished: {' '.join(unfinished)}; resume with the same command")
         print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
         return 1 if failed or unfinished else 0
-    best = experiments.run_search(args.tune, args.trials, args.out, args.workers, args.address, args.threads)
+    best = experiments.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads)
     print(f"best config: {best}\ntrain it with: python train.py --config {best}")
     return 0
 
@@ -230,6 +257,7 @@ def train_main(argv: list[str] | None = None) -> int:
         except (ValueError, FileNotFoundError, MissingExtraError) as error:
             parser.error(str(error))
     try:
+        refuse_unused(parser, args, "to a single run (it is a --sweep / --tune flag)", _dests(parser) - GRID_FLAGS)
         config = validate_config(resolve_train_config(args))
         make_scenario(config["env"], n_envs=1, **config["env_kwargs"])  # bad scenario arguments fail here, at once
         for path in (args.resume, args.init_from):
@@ -242,6 +270,7 @@ def train_main(argv: list[str] | None = None) -> int:
         seeds = args.seeds or [config["seed"]]
         runs = []
         for seed in seeds:
+            check_training_seed(seed, config["n_envs"])
             run_config = {**config, "seed": int(seed)}
             if args.out:
                 out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
@@ -399,7 +428,11 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         if args.plot or args.attention:
             require("matplotlib", "viz")
         if args.sweep:
+            refuse_unused(
+                parser, args, "with --sweep (it evaluates each cell's chosen model as trained)", EVALUATE_SWEEP_FLAGS
+            )
             return sweep_evaluation(args)
+        refuse_unused(parser, args, "to model zips (it is a --sweep flag)", _dests(parser) - {"sweep"})
         if not args.models:
             raise ValueError("pass model zips to evaluate, or --sweep DIR")
         paths = list(args.models)

@@ -28,8 +28,8 @@ import numpy as np
 from scipy import stats
 
 from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.seeds import EVAL_SEED
 
-EVAL_SEED = 1_000_000
 METRICS = ("success", "steps", "reward")
 #: Communication volume per agent per step; NaN for a model whose edges cannot be read (not a MACDPolicy).
 VOLUME = ("messages", "candidates")

@@ -355,10 +355,13 @@ def _wait_for(dependency: pathlib.Path, poll: float = 2.0) -> pathlib.Path:
         time.sleep(poll)
 
 
-def run_cell(cell: Cell, pick_episodes: int, report: Any = None, progress: bool = False) -> dict[str, Any]:
+def run_cell(
+    cell: Cell, pick_episodes: int, report: Any = None, progress: bool = False, **train_options: Any
+) -> dict[str, Any]:
     """Train one cell into its run folder (or continue it), choose its model, write ``sweep_cell.json``.
 
     :param report: called with a metrics dict at every evaluation and at the end (Tune's ``report``)
+    :param train_options: ``device``, ``verbose``, ``trusted``: passed to :func:`sb3_macd.training.train`
     """
     report = report or (lambda metrics: None)
     done = finished_record(cell)
@@ -367,7 +370,7 @@ def run_cell(cell: Cell, pick_episodes: int, report: Any = None, progress: bool 
         return done
     (cell.run_dir / FAILED_FILE).unlink(missing_ok=True)
     try:
-        done = _train_and_choose(cell, pick_episodes, report, progress)
+        done = _train_and_choose(cell, pick_episodes, report, progress, train_options)
     except Exception as error:  # not BaseException: Tune ends a trial's thread with SystemExit
         cell.run_dir.mkdir(parents=True, exist_ok=True)
         (cell.run_dir / FAILED_FILE).write_text(json.dumps({"error": f"{type(error).__name__}: {error}"}))
@@ -376,7 +379,9 @@ def run_cell(cell: Cell, pick_episodes: int, report: Any = None, progress: bool 
     return done
 
 
-def _train_and_choose(cell: Cell, pick_episodes: int, report: Any, progress: bool) -> dict[str, Any]:
+def _train_and_choose(
+    cell: Cell, pick_episodes: int, report: Any, progress: bool, train_options: dict[str, Any]
+) -> dict[str, Any]:
     from sb3_macd.runs import atomic_write
     from sb3_macd.training import choose_model, train
 
@@ -391,6 +396,7 @@ def _train_and_choose(cell: Cell, pick_episodes: int, report: Any, progress: boo
         progress=progress,
         overwrite=resume is None,  # killed before its first checkpoint: nothing to keep
         on_evaluation=on_eval,
+        **train_options,
     )
     chosen, scores = choose_model(cell.run_dir, pick_episodes)
     shutil.copy(cell.run_dir / chosen["file"], cell.run_dir / CHOSEN)
@@ -415,7 +421,7 @@ def _sweep_trainable(params: dict[str, Any]) -> None:
 
     cell = Cell(**{**params["cell"], "run_dir": pathlib.Path(params["cell"]["run_dir"])})
     th.set_num_threads(int(cell.config["torch_threads"]))
-    run_cell(cell, params["pick_episodes"], report=tune.report)
+    run_cell(cell, params["pick_episodes"], report=tune.report, **params.get("train_options", {}))
 
 
 # -- the driver -------------------------------------------------------------------------------------
@@ -455,7 +461,7 @@ def _tune_run_config(name: str, root: pathlib.Path, metric_columns: list[str], p
     )
 
 
-def ready_cells(cells: list[Cell], pick_episodes: int) -> Any:
+def ready_cells(cells: list[Cell], pick_episodes: int, train_options: dict[str, Any] | None = None) -> Any:
     """Tune's source of a sweep's trials (a ``Searcher``): each cell once, in the spec's order, and only once the
     cell it warm-starts from has finished (or failed, so that it fails with the reason): a cell waiting for its
     start never holds a worker that a cell ready to train could use."""
@@ -465,6 +471,7 @@ def ready_cells(cells: list[Cell], pick_episodes: int) -> Any:
         def __init__(self, cells: list[Cell], pick_episodes: int) -> None:
             super().__init__()
             self.pending, self.pick_episodes = list(cells), pick_episodes
+            self.train_options = train_options or {}
             self.by_id = {c.id: c for c in cells}
             self.running: dict[str, str] = {}  # trial id -> cell id
             self.failed: set[str] = set()
@@ -480,7 +487,7 @@ def ready_cells(cells: list[Cell], pick_episodes: int) -> Any:
             self.pending.remove(cell)
             self.running[trial_id] = cell.id
             cell_json = {**cell.__dict__, "run_dir": str(cell.run_dir.resolve())}
-            return {"cell": cell_json, "pick_episodes": self.pick_episodes}
+            return {"cell": cell_json, "pick_episodes": self.pick_episodes, "train_options": self.train_options}
 
         def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False) -> None:
             cell_id = self.running.pop(trial_id, None)
@@ -496,8 +503,12 @@ def run_sweep(
     workers: int = 1,
     address: str | None = None,
     threads: int | None = None,
+    train_options: dict[str, Any] | None = None,
 ) -> dict[str, str]:
-    """Run (or resume) every cell of a sweep as Ray Tune trials; return ``{cell id: "done" | "not finished" | error}``."""
+    """Run (or resume) every cell of a sweep as Ray Tune trials; return ``{cell id: "done" | "not finished" | error}``.
+
+    :param train_options: ``device``, ``verbose``, ``trusted`` for every cell's training (:func:`run_cell`)
+    """
     require("ray.tune", "sweep")
     spec, cells = load_sweep(spec_path, root)
     root = cells[0].run_dir.parent
@@ -517,7 +528,7 @@ def run_sweep(
     tuner = tune.Tuner(
         tune.with_resources(_sweep_trainable, {"cpu": cpus}),
         tune_config=tune.TuneConfig(
-            search_alg=ready_cells(cells, spec["pick_episodes"]),
+            search_alg=ready_cells(cells, spec["pick_episodes"], train_options or {}),
             num_samples=len(cells),
             max_concurrent_trials=workers,
             trial_name_creator=lambda trial: trial.config["cell"]["id"],

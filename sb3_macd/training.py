@@ -32,14 +32,12 @@ from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import run_episodes
 from sb3_macd.ppo import MACDPPO
+from sb3_macd.seeds import VALIDATION_SEED, check_selection_seed, check_training_seed
 
 CONFIG_DIR = pathlib.Path(__file__).parent / "configs"
 METHODS = {"macd": "cdn", "transfer": "range", "full": "full", "none": "none"}
 #: The team-size argument of each scenario (what --n-agents, --curriculum and cross-N loading change).
 TEAM_SIZE_KEY = {"navigation": "n_agents", "predator_prey": "n_predators"}
-#: Evaluation during training uses its own seed block, apart from training seeds and final evaluation.
-VALIDATION_SEED = 500_000
-
 DEFAULTS: dict[str, Any] = {
     "env": "navigation",
     "env_kwargs": {},
@@ -111,6 +109,7 @@ def validate_config(config: dict[str, Any]) -> dict[str, Any]:
         raise ValueError(f"stop_success must be a success rate in (0, 1], got {config['stop_success']}")
     if config["max_minutes"] is not None and not float(config["max_minutes"]) > 0:
         raise ValueError(f"max_minutes must be > 0, got {config['max_minutes']}")
+    check_training_seed(config["seed"], config["n_envs"])
     if config["coverage_bonus"] and config["env"] != "navigation":
         raise ValueError("coverage_bonus applies to navigation only")
     if config["curriculum"] is not None:
@@ -794,14 +793,17 @@ def evaluate_saved_model(
     return run_episodes(model, scenario["env"], env_kwargs, episodes, seed=seed, name=name), model
 
 
-def choose_model(run_dir: str | os.PathLike, episodes: int = 300) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+def choose_model(
+    run_dir: str | os.PathLike, episodes: int = 300, seed: int = VALIDATION_SEED
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The checkpoint rule, the same for every method: among :func:`model_candidates`, the highest success on
     ``episodes`` validation episodes (seeds ``VALIDATION_SEED + k``, apart from training and from the tables'
     evaluation seeds), then the fewest steps. Returns the chosen candidate's scores and everyone's."""
+    check_selection_seed(seed, episodes)
     run_dir = pathlib.Path(run_dir)
     scores = []
     for path in model_candidates(run_dir):
-        result, model = evaluate_saved_model(path, episodes, VALIDATION_SEED)
+        result, model = evaluate_saved_model(path, episodes, seed)
         s = result.summary()
         scores.append(
             {

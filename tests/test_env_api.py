@@ -1,8 +1,11 @@
 """The three ways in: PettingZoo ParallelEnv, SB3 VecEnv, and joint_agents_v0, checked by the libraries' own checkers."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import PPO
@@ -20,13 +23,19 @@ SCENARIOS = [("navigation", dict(n_agents=4)), ("predator_prey", dict(n_predator
 
 
 @pytest.fixture(autouse=True)
-def quiet_checker_warnings():
-    with pytest.MonkeyPatch.context():
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            yield
+def checker_warnings_are_errors():
+    """Every warning of the Gymnasium / SB3 / PettingZoo checkers fails the test, but the ones named here."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # Positions and velocities have no hard limit in MPE's physics (no walls), so the observation Box is
+        # unbounded, as mpe2's own spaces are; Gymnasium's checker warns about any infinite bound.
+        warnings.filterwarnings("ignore", message=r".*Box observation space (minimum|maximum) value is (-)?infinity")
+        # SB3's checker asks for 1D vectors; the joint (N, D) and (N, N) arrays are what MACDPolicy reads (the
+        # "custom policy" the warning itself suggests).
+        warnings.filterwarnings("ignore", message=r"Your observation (obs|comm) has an unconventional shape")
+        # mpe2 imports PettingZoo's deprecated-module helper when it registers its envs.
+        warnings.filterwarnings("ignore", message="The old environment creation API has been deprecated")
+        yield
 
 
 def test_public_api():
@@ -168,11 +177,13 @@ def test_vec_env_works_under_vec_monitor_vec_normalize_and_eval_callback(tmp_pat
 
 
 @pytest.mark.parametrize("name, kwargs", SCENARIOS)
-def test_plain_sb3_ppo_learns_on_vec_env(name, kwargs):
+def test_plain_sb3_ppo_trains_on_vec_env(name, kwargs):
     env = make_vec_env(name, 4, seed=0, **kwargs)
     model = PPO("MultiInputPolicy", env, n_steps=32, batch_size=64, n_epochs=1, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(256)
-    assert model.num_timesteps >= 256
+    assert model.num_timesteps == 256 and model._n_updates == 2  # 4 envs x 32 steps, twice
+    assert any(not th.equal(a, b) for a, b in zip(before, model.policy.parameters())), "the update changed nothing"
 
 
 def test_dummy_vec_env_over_joint_wrapper_matches_our_vec_env():

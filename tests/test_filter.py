@@ -155,9 +155,11 @@ def test_a_lower_kl_weight_keeps_the_cognitions_further_from_the_prior():
 
 def test_tau_anneals_linearly_to_tau_final():
     model = MACDPPO("MACDPolicy", nav(4), n_steps=16, batch_size=64, n_epochs=1, tau_final=0.25, seed=0, **TINY)
+    taus = []
+    model.train = (lambda train: lambda: (train(), taus.append(model.policy.features_extractor.cdn.tau)))(model.train)
     model.learn(64 * 4)
-    tau = model.policy.features_extractor.cdn.tau
-    assert 0.25 <= tau < 1.0
+    # After rollout k of 4 the progress is k / 4: tau = 1 + (0.25 - 1) * k / 4, a straight line through both ends.
+    np.testing.assert_allclose(taus, [1.0 - 0.75 * k / 4 for k in (1, 2, 3, 4)])
 
 
 @pytest.mark.parametrize(
@@ -199,20 +201,46 @@ def _fixed_observation(n=5):
     return {"obs": obs, "comm": comm}
 
 
+def _edges_by_hand(model, obs, b):
+    """Env ``b``'s kept edges from the posteriors alone, pair by pair: KL(q_i || q_j) of two diagonal Gaussians,
+    x = log(1 + KL) / scale, keep when f(x) = slope * (threshold - x) > 0 and j is in range of i."""
+    cdn = model.policy.features_extractor.cdn
+    with th.no_grad():
+        hidden = cdn.encoder(th.as_tensor(obs["obs"][b : b + 1]))
+        mu, logvar = cdn.posterior(hidden).chunk(2, dim=-1)
+    mu, var = mu[0].double().numpy(), np.exp(logvar.clamp(*cdn.logvar_range)[0].double().numpy())
+    gate, n = cdn.edge_fn, mu.shape[0]
+    kept = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            kl = 0.5 * np.sum(np.log(var[j] / var[i]) + (var[i] + (mu[i] - mu[j]) ** 2) / var[j] - 1.0)
+            x = np.log1p(max(kl, 0.0)) / float(cdn.kl_scale)
+            keep = gate.slope.item() * (gate.threshold.item() - x) > 0
+            kept[i, j] = float(keep and i != j and obs["comm"][b, i, j] > 0)
+    return kept
+
+
 @pytest.mark.parametrize("comm", ["range", "full", "none", "cdn"])
 def test_message_counts_equal_a_hand_count(comm):
     obs = _fixed_observation()
     model = MACDPPO("MACDPolicy", nav(1), seed=0, policy_kwargs=dict(comm=comm, hidden_dim=16, cognition_dim=4))
+    if comm == "cdn":  # a threshold inside the spread of the cognition differences: some edges kept, some dropped
+        with th.no_grad():
+            x = model.policy.communication(obs).cdn.edge_x
+        x = x[obs["comm"] > 0].sort().values
+        middle = len(x) // 2  # halfway between two differences: no edge sits on the threshold
+        model.policy.features_extractor.cdn.edge_fn.threshold.data.fill_(float(x[middle - 1] + x[middle]) / 2)
     _, kept, candidates = _act(model, obs, deterministic=True)
     n = obs["comm"].shape[1]
     by_hand_candidates = [sum(obs["comm"][b, i, j] for i in range(n) for j in range(n) if i != j) for b in range(3)]
     if comm == "cdn":
-        edges = model.policy.communication(obs).edges.numpy()
-        by_hand = [sum(edges[b, i, j] for i in range(n) for j in range(n) if i != j) for b in range(3)]
+        by_hand = [int(_edges_by_hand(model, obs, b).sum()) for b in range(3)]
     else:
         by_hand = {"range": by_hand_candidates, "full": [n * (n - 1)] * 3, "none": [0] * 3}[comm]
     np.testing.assert_array_equal(candidates, by_hand_candidates)
     np.testing.assert_array_equal(kept, by_hand)
+    if comm == "cdn":
+        assert 0 < sum(kept) < sum(candidates), (kept, candidates)
 
 
 def test_evaluation_tables_carry_the_message_columns():

@@ -29,11 +29,35 @@ def nav(n_envs=4, n_agents=4, seed=0, **kwargs):
 
 @pytest.mark.parametrize("comm", COMM_MODES)
 @pytest.mark.parametrize("critic, ratio_mode", [("agent", "agent"), ("team", "agent"), ("team", "joint")])
-def test_every_method_learns_briefly(comm, critic, ratio_mode):
+def test_every_method_and_learner_runs(comm, critic, ratio_mode):
     model = small_model(nav(), ratio_mode=ratio_mode, policy_kwargs=dict(comm=comm, critic=critic))
     model.learn(128)
-    assert model.num_timesteps >= 128
-    assert model.policy.comm_mode == comm
+    assert model.num_timesteps == 128  # 4 envs x 32 steps: one rollout, then one update
+    assert model._n_updates > 0 and model.policy.comm_mode == comm
+
+
+@pytest.mark.parametrize("comm", ["cdn", "range"])
+def test_macdppo_learns_a_tiny_navigation(comm):
+    """Learning, measured: two agents, two landmarks, 20 steps; 15k steps of training must raise the validation
+    return well above the untrained policy's (about -23 for both; about -15 and -12 after training)."""
+
+    def tiny_env(seed):
+        return make_vec_env("navigation", 16, seed=seed, n_agents=2, max_steps=20, k_agents=2, k_landmarks=2)
+
+    model = MACDPPO(
+        "MACDPolicy",
+        tiny_env(0),
+        n_steps=32,
+        batch_size=256,
+        n_epochs=4,
+        learning_rate=3e-3,
+        seed=0,
+        policy_kwargs=dict(comm=comm, hidden_dim=32, cognition_dim=4, n_heads=2, n_hops=1),
+    )
+    before, _ = evaluate_policy(model, tiny_env(500_000), n_eval_episodes=32, warn=False)
+    model.learn(15_000)
+    after, _ = evaluate_policy(model, tiny_env(500_000), n_eval_episodes=32, warn=False)
+    assert after > before + 4.0, (before, after)
 
 
 def test_training_logs_the_cdn_and_communication_keys(tmp_path):

@@ -124,6 +124,13 @@ def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, dela
         time.sleep(delay)
         process.send_signal(signal.SIGKILL)
         process.wait()
+        # What the kill loses: the steps the killed process had reached (its last evaluation) beyond the newest
+        # checkpoint, which is where the next segment resumes.
+        saved = max(read_run_state(p)["timesteps"] for p in (out / "checkpoints").glob("*.zip"))
+        evaluations = out / "evaluations.jsonl"
+        lines = evaluations.read_text().splitlines() if evaluations.is_file() else []
+        reached = max([json.loads(line)["timesteps"] for line in lines] + [saved])
+        assert 0 <= reached - saved <= 128, (reached, saved)  # checkpoint_freq=128
     checkpoints = sorted((out / "checkpoints").glob("*.zip"), key=lambda p: read_run_state(p)["timesteps"])
     last = read_run_state(checkpoints[-1])["timesteps"]
     result = subprocess.run(
@@ -134,7 +141,8 @@ def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, dela
     assert result.returncode == 0, result.stderr
     assert not list(out.rglob("*.tmp"))
     final = MACDPPO.load(out / "model.zip")
-    assert final.num_timesteps >= total and final.num_timesteps - last <= total
+    assert total <= final.num_timesteps < total + 64  # the budget, to within one rollout (4 envs x 16 steps)
+    assert last < final.num_timesteps
     steps = [json.loads(line)["timesteps"] for line in (out / "evaluations.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps)), steps  # no evaluation twice
     record = json.loads((out / "training.json").read_text())

@@ -64,7 +64,7 @@ def test_every_shipped_spec_loads(spec, tmp_path):
 def test_single_run_flags_do_not_combine_with_a_sweep(capsys):
     with pytest.raises(SystemExit):
         train_main(["--sweep", str(SMOKE), "--timesteps", "100"])
-    assert "--timesteps sets a single run" in capsys.readouterr().err
+    assert "--timesteps does not apply with --sweep" in capsys.readouterr().err
 
 
 def test_the_spec_expands_to_cells_in_dependency_order(tmp_path):

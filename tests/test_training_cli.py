@@ -36,7 +36,7 @@ def test_train_writes_a_loadable_zip_config_checkpoints_and_evaluations(tiny_con
 
 def test_resume_continues_the_timestep_count(tiny_config, tmp_path):
     out = tmp_path / "run"
-    train_tiny(tiny_config, out)
+    assert train_tiny(tiny_config, out) == 0
     checkpoint = sorted((out / "checkpoints").glob("ckpt_*.zip"))[0]
     done = MACDPPO.load(checkpoint).num_timesteps
     assert train_main(["--resume", str(checkpoint), "--timesteps", "512", "--out", str(out), "--no-progress"]) == 0
@@ -132,7 +132,7 @@ def hand_run(model, episodes, n_agents, max_steps):
 
 
 def test_evaluate_table_matches_a_hand_run(tiny_config, tmp_path, capsys):
-    train_tiny(tiny_config, tmp_path / "run")
+    assert train_tiny(tiny_config, tmp_path / "run") == 0
     capsys.readouterr()
     model_path = tmp_path / "run" / "model.zip"
     assert evaluate_main([str(model_path), "--episodes", "6", "--format", "json", "--out", str(tmp_path / "e.json")]) == 0
@@ -153,9 +153,12 @@ def test_evaluate_table_matches_a_hand_run(tiny_config, tmp_path, capsys):
 
 
 def test_render_and_attention_outputs(tiny_config, tmp_path):
-    train_tiny(tiny_config, tmp_path / "run")
+    assert train_tiny(tiny_config, tmp_path / "run") == 0
     gif, png = tmp_path / "e.gif", tmp_path / "a.png"
-    evaluate_main([str(tmp_path / "run" / "model.zip"), "--episodes", "1", "--render", str(gif), "--attention", str(png)])
+    assert (
+        evaluate_main([str(tmp_path / "run" / "model.zip"), "--episodes", "1", "--render", str(gif), "--attention", str(png)])
+        == 0
+    )
     assert gif.stat().st_size > 1000 and png.stat().st_size > 1000
 
 
@@ -198,7 +201,7 @@ def test_bad_arguments_give_one_line_errors(args, message):
 
 
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
-    train_tiny(tiny_config, tmp_path / "run")
+    assert train_tiny(tiny_config, tmp_path / "run") == 0
     result = subprocess.run(
         [sys.executable, "evaluate.py", str(tmp_path / "run" / "model.zip"), "--env", "predator_prey"],
         capture_output=True,
@@ -284,7 +287,7 @@ def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
     from sb3_macd.training import train
 
     out = tmp_path / "run"
-    train_tiny(tiny_config, out)
+    assert train_tiny(tiny_config, out) == 0
     checkpoint = sorted((out / "checkpoints").glob("ckpt_*.zip"))[0]
     config = yaml.safe_load((out / "config.yaml").read_text())
     config["algo_kwargs"].update(n_epochs=2, batch_size=16, cd_kl_weight=0.5)

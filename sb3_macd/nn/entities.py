@@ -19,27 +19,31 @@ from sb3_macd.nn.layers import mlp
 class EntitySetEncoder(nn.Module):
     """``(B, N, D)`` observations laid out as ``layout`` says -> per-agent features ``(B, N, hidden_dim)``.
 
-    Per kind, every slot's features (its flag excluded) go through one shared MLP; the agent's own embedding
-    scores them (scaled dot product), the softmax runs over the visible slots only, and the weighted sum is that
-    kind's summary (zeros when none is visible). Own embedding and the summaries go through a final MLP.
-    Slots beyond the last visible one in the batch are cut before any work (padding comes last).
+    Per kind, each slot's features (its flag excluded) are embedded by one shared layer (``entity_dim`` wide);
+    ``n_heads`` queries from the agent's own embedding score them (scaled dot product), each head's softmax runs
+    over the visible slots only, and the heads' weighted sums are that kind's summary (zeros when none is
+    visible). Own embedding and the summaries go through a final MLP. Slots beyond the last one visible anywhere
+    in the batch are cut before any work. The per-slot work is one narrow layer: at N = 15
+    an agent has up to about 30 entities in range, and a wide per-slot MLP made the update several times slower.
 
     :param layout: ``{"own": int, "kinds": [[name, width, slots], ...]}`` (:class:`sb3_macd.envs.base.ObsLayout`)
-    :param hidden_dim: output width, and the width of every embedding
+    :param hidden_dim: output width, and the width of the agent's own embedding
+    :param entity_dim: width of an entity's embedding (default ``hidden_dim // 2``)
+    :param n_heads: attention heads per kind
     """
 
-    def __init__(self, layout: dict[str, Any], hidden_dim: int) -> None:
+    def __init__(self, layout: dict[str, Any], hidden_dim: int, entity_dim: int | None = None, n_heads: int = 4) -> None:
         super().__init__()
         self.own_dim = int(layout["own"])
         self.kinds = [(str(name), int(width), int(slots)) for name, width, slots in layout["kinds"]]
         self.obs_dim = self.own_dim + sum(width * slots for _, width, slots in self.kinds)
-        self.hidden_dim = hidden_dim
+        self.entity_dim = int(entity_dim or max(1, hidden_dim // 2))
+        self.n_heads = int(n_heads)
         self.own = mlp([self.own_dim, hidden_dim], last_activation=True)
-        self.entity = nn.ModuleList(
-            mlp([width - 1, hidden_dim, hidden_dim], last_activation=True) for _, width, _ in self.kinds
-        )
-        self.query = nn.ModuleList(nn.Linear(hidden_dim, hidden_dim, bias=False) for _ in self.kinds)
-        self.out = mlp([hidden_dim * (1 + len(self.kinds)), hidden_dim, hidden_dim], last_activation=True)
+        self.entity = nn.ModuleList(mlp([width - 1, self.entity_dim], last_activation=True) for _, width, _ in self.kinds)
+        self.query = nn.ModuleList(nn.Linear(hidden_dim, self.n_heads * self.entity_dim) for _ in self.kinds)
+        summary = self.n_heads * self.entity_dim
+        self.out = mlp([hidden_dim + summary * len(self.kinds), hidden_dim, hidden_dim], last_activation=True)
 
     def split(self, obs: th.Tensor) -> tuple[th.Tensor, list[tuple[th.Tensor, th.Tensor]]]:
         """Own features ``(B, N, own)`` and, per kind, slot features ``(B, N, k, width - 1)`` and flags ``(B, N, k)``,
@@ -50,7 +54,9 @@ class EntitySetEncoder(nn.Module):
             block, rest = rest[..., : width * slots], rest[..., width * slots :]
             block = block.unflatten(-1, (slots, width))
             flags = block[..., -1]
-            used = int((flags > 0).sum(-1).amax()) if flags.numel() else 0
+            # Up to the last slot visible anywhere in the batch (the scenarios put padding last; any order works).
+            position = th.arange(1, slots + 1, device=obs.device, dtype=obs.dtype)
+            used = int(((flags > 0) * position).amax()) if flags.numel() else 0
             kinds.append((block[..., :used, :-1], flags[..., :used]))
         return own, kinds
 
@@ -60,15 +66,17 @@ class EntitySetEncoder(nn.Module):
         own, kinds = self.split(obs)
         me = self.own(own)  # (B, N, H)
         parts = [me]
+        scale = 1.0 / math.sqrt(self.entity_dim)
         for (features, flags), entity, query in zip(kinds, self.entity, self.query):
             if features.shape[-2] == 0:
-                parts.append(th.zeros_like(me))
+                parts.append(me.new_zeros(*me.shape[:-1], self.n_heads * self.entity_dim))
                 continue
-            values = entity(features)  # (B, N, k, H)
-            scores = (values @ query(me).unsqueeze(-1)).squeeze(-1) / math.sqrt(self.hidden_dim)  # (B, N, k)
-            scores = scores.masked_fill(flags <= 0, -th.inf)
+            values = entity(features)  # (B, N, k, E)
+            queries = query(me).unflatten(-1, (self.n_heads, self.entity_dim))  # (B, N, heads, E)
+            scores = (queries @ values.transpose(-1, -2)) * scale  # (B, N, heads, k)
+            scores = scores.masked_fill((flags <= 0).unsqueeze(-2), -th.inf)
             weights = th.softmax(scores, dim=-1).nan_to_num(0.0)  # an agent that sees none of this kind: zeros
-            parts.append((weights.unsqueeze(-2) @ values).squeeze(-2))
+            parts.append((weights @ values).flatten(-2))  # (B, N, heads * E)
         return self.out(th.cat(parts, dim=-1))
 
 
