@@ -7,7 +7,8 @@ Each ``<name>.eval.json`` is ``evaluate.py <name>.zip --episodes N --format json
 others' ``.eval.json``, which is what re-evaluating them would write again. The README's table per scenario is
 built from the ``.eval.json`` files, with the TRANSFER model as the t-test baseline. ``<name>.yaml`` beside each zip
 is the config ``train.py`` trained it with, and ``<name>.train.json`` its training record (timesteps, wall-clock
-time, evaluation during training).
+time, evaluation during training). The models of one scenario must share one recipe (``sb3_macd.fairness``):
+their configs may differ only in the method and its own settings; anything else is refused before any work.
 """
 
 from __future__ import annotations
@@ -18,8 +19,11 @@ import pathlib
 import subprocess
 import sys
 
+import yaml
+
 from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.evaluation import EpisodeResults, results_table
+from sb3_macd.fairness import check_same_recipe
 
 HERE = pathlib.Path(__file__).parent
 README = HERE.parent / "README.md"
@@ -38,6 +42,15 @@ def main() -> None:
     for zip_path in zips:
         scenario = zip_path.stem.rsplit("_", 1)[0]  # navigation_n6_macd -> navigation_n6
         groups.setdefault(scenario, []).append(zip_path)
+    for paths in groups.values():  # before any evaluation: a pair trained unlike is refused
+        if args.only is None or any(p.stem in args.only for p in paths):
+            configs = {
+                p.stem: yaml.safe_load(p.with_suffix(".yaml").read_text()) for p in paths if p.with_suffix(".yaml").is_file()
+            }
+            try:
+                check_same_recipe(configs)
+            except ValueError as error:
+                parser.error(str(error))
     sections = []
     for scenario, paths in groups.items():
         results = [_evaluated(path, args.episodes, args.only is None or path.stem in args.only) for path in paths]

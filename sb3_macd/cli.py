@@ -153,8 +153,8 @@ def grid_main(args: argparse.Namespace) -> int:
             print(f"not finished: {' '.join(unfinished)}; resume with the same command")
         print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
         return 1 if failed or unfinished else 0
-    best = experiments.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads)
-    print(f"best config: {best}\ntrain it with: python train.py --config {best}")
+    for best in experiments.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads):
+        print(f"best config: {best}\ntrain it with: python train.py --config {best}")
     return 0
 
 

@@ -554,9 +554,19 @@ DISTRIBUTIONS = {"uniform", "loguniform", "randint", "choice"}
 
 
 def load_search(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """A search spec: ``cell`` (as in a sweep, one method), ``space`` (dotted config keys -> distributions),
-    ``asha`` (grace_period, reduction_factor). Returns the spec, the base config and Tune's search space."""
+    """A search spec of one method: the spec, the base config and Tune's search space (see :func:`load_searches`)."""
+    spec, searches = load_searches(path)
+    return spec, *next(iter(searches.values()))
+
+
+def load_searches(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, tuple[dict[str, Any], dict[str, Any]]]]:
+    """A search spec: ``cell`` (as in a sweep, with ``method: macd`` or ``methods: [macd, transfer]``), ``space``
+    (dotted config keys -> distributions), ``asha`` (grace_period, reduction_factor). Returns the spec and, per
+    method, its base config and Tune's search space. Every method searches the same space, less the settings only
+    another method reads (MACD-RL's filter: :mod:`sb3_macd.fairness`), with the same trials and budget."""
     from ray import tune
+
+    from sb3_macd.fairness import METHOD_ALGO_SETTINGS, METHOD_POLICY_SETTINGS
 
     path = pathlib.Path(path)
     spec = read_yaml(path, "search spec")
@@ -564,12 +574,16 @@ def load_search(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]
     cell = spec.get("cell")
     if not isinstance(cell, dict):
         raise SpecError(f"{path}: cell must be a mapping of cell settings (env, team, config, timesteps, ...)")
-    _check_keys(cell, (CELL_KEYS - {"init_from", "table", "methods", "seeds", "name"}) | {"method"}, f"{path}: cell")
-    method = cell.get("method", "macd")
-    if method not in METHODS:
-        raise SpecError(f"{path}: cell: unknown method {method!r}; expected one of {sorted(METHODS)}")
-    base = resolve_cell_config({k: v for k, v in cell.items() if k != "method"}, method, int(spec.get("seed", 0)),
-                               path.parent, f"{path}: cell")  # fmt: skip
+    _check_keys(cell, (CELL_KEYS - {"init_from", "table", "seeds", "name"}) | {"method"}, f"{path}: cell")
+    if "method" in cell and "methods" in cell:
+        raise SpecError(f"{path}: cell: give method or methods, not both")
+    methods = list(cell.get("methods", [cell.get("method", "macd")]))
+    for method in methods:
+        if method not in METHODS:
+            raise SpecError(f"{path}: cell: unknown method {method!r}; expected one of {sorted(METHODS)}")
+    settings = {k: v for k, v in cell.items() if k not in ("method", "methods")}
+    seed = int(spec.get("seed", 0))
+    bases = {m: resolve_cell_config(settings, m, seed, path.parent, f"{path}: cell") for m in methods}
     space: dict[str, Any] = {}
     if not isinstance(spec.get("space"), dict) or not spec["space"]:
         raise SpecError(f"{path}: space must map config keys such as algo_kwargs.learning_rate to distributions")
@@ -587,7 +601,14 @@ def load_search(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]
             space[key] = tune.randint(int(low), int(high)) if kind == "randint" else getattr(tune, kind)(low, high)
     asha = spec.get("asha") or {}
     _check_keys(asha, {"grace_period", "reduction_factor"}, f"{path}: asha")
-    return spec, base, space
+    own = {f"algo_kwargs.{k}" for k in METHOD_ALGO_SETTINGS} | {f"policy_kwargs.{k}" for k in METHOD_POLICY_SETTINGS}
+    searches = {}
+    for method in methods:
+        method_space = space if method == "macd" else {k: v for k, v in space.items() if k not in own}
+        if not method_space:
+            raise SpecError(f"{path}: space holds only MACD-RL's own settings: nothing to search for {method}")
+        searches[method] = (bases[method], method_space)
+    return spec, searches
 
 
 def apply_params(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
@@ -624,23 +645,44 @@ def run_search(
     workers: int = 1,
     address: str | None = None,
     threads: int | None = None,
-) -> pathlib.Path:
-    """Optuna's TPE over ``space`` with ASHA early stopping on evaluation success; write the best trial's
-    resolved config as ``<root>/best_config.yaml`` (``train.py --config`` reads it) and return its path."""
+) -> list[pathlib.Path]:
+    """Optuna's TPE over ``space`` with ASHA early stopping on evaluation success (validation seeds), ``trials``
+    trials for each method of the spec; write each method's best resolved config (``<root>/best_config.yaml``
+    for one method, ``best_config_<method>.yaml`` for several; ``train.py --config`` reads it) and its trials
+    (``trials.json`` / ``trials_<method>.json``), and return the configs' paths."""
     if trials < 1 or workers < 1:
         raise SpecError(f"--trials and --workers must be >= 1, got {trials} and {workers}")
     require("ray.tune", "sweep")
     require("optuna", "sweep")
-    spec, base, space = load_search(spec_path)
+    spec, searches = load_searches(spec_path)
     name = spec.get("name", pathlib.Path(spec_path).stem)
     root = pathlib.Path(root) if root is not None else pathlib.Path("runs") / "tune" / name
     root.mkdir(parents=True, exist_ok=True)
+    torch_threads, cpus = _start_ray(address, workers, threads)
+    suffix = (lambda m: "") if len(searches) == 1 else (lambda m: f"_{m}")
+    return [
+        _search_one(spec, spec_path, base, space, trials, root, suffix(method), workers, torch_threads, cpus)
+        for method, (base, space) in searches.items()
+    ]
 
+
+def _search_one(
+    spec: dict[str, Any],
+    spec_path: str | os.PathLike,
+    base: dict[str, Any],
+    space: dict[str, Any],
+    trials: int,
+    root: pathlib.Path,
+    suffix: str,
+    workers: int,
+    torch_threads: int,
+    cpus: float,
+) -> pathlib.Path:
     from ray import tune
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search.optuna import OptunaSearch
 
-    base["torch_threads"], cpus = _start_ray(address, workers, threads)
+    base = {**base, "torch_threads": torch_threads}
     asha = spec.get("asha") or {}
     scheduler = ASHAScheduler(
         time_attr="timesteps",
@@ -661,7 +703,7 @@ def run_search(
             max_concurrent_trials=workers,
         ),
         run_config=_tune_run_config(
-            f"search_{time.strftime('%Y%m%d_%H%M%S')}",
+            f"search{suffix}_{time.strftime('%Y%m%d_%H%M%S')}",
             root,
             ["timesteps", "success", "steps"],
             {f"params/{k}": k for k in space},
@@ -675,17 +717,16 @@ def run_search(
     # the best final evaluation (ASHA-stopped trials end on their last one); ties: fewer steps
     best = max(finished, key=lambda r: (r.metrics["success"], -r.metrics["steps"], r.metrics["timesteps"]))
     config = apply_params(base, {k: best.config["params"][k] for k in space})
-    config["torch_threads"] = base["torch_threads"]
-    out = root / "best_config.yaml"
+    out = root / f"best_config{suffix}.yaml"
     header = (
-        f"# Best of {len(results)} trials of {spec_path} (Optuna TPE + ASHA on evaluation success, validation seeds):\n"
-        f"# success {best.metrics['success']:.2f}, steps {best.metrics['steps']:.1f} at {best.metrics['timesteps']:,} "
-        f"timesteps; run folder {root / best.metrics['trial_id']}\n"
+        f"# Best of {len(results)} trials of {spec_path} for {base['method']} (Optuna TPE + ASHA on evaluation "
+        f"success, validation seeds):\n# success {best.metrics['success']:.2f}, steps {best.metrics['steps']:.1f} at "
+        f"{best.metrics['timesteps']:,} timesteps; run folder {root / best.metrics['trial_id']}\n"
     )
     out.write_text(header + yaml.safe_dump(config, sort_keys=False))
     summary = [{"trial": r.metrics.get("trial_id"), **{k: r.config["params"][k] for k in space},
                 **{k: r.metrics.get(k) for k in ("timesteps", "success", "steps")}} for r in results]  # fmt: skip
-    (root / "trials.json").write_text(json.dumps(summary, indent=1, default=float))
+    (root / f"trials{suffix}.json").write_text(json.dumps(summary, indent=1, default=float))
     return out
 
 

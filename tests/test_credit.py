@@ -37,7 +37,7 @@ def test_entity_encoder_is_a_set_function_independent_of_the_slot_count():
     th.manual_seed(0)
     small = {"own": 4, "kinds": [["agent", 5, 3], ["landmark", 3, 4]]}
     big = {"own": 4, "kinds": [["agent", 5, 6], ["landmark", 3, 9]]}
-    enc_small, enc_big = EntitySetEncoder(small, 16), EntitySetEncoder(big, 16)
+    enc_small, enc_big = EntitySetEncoder(small, 16, nearest=0), EntitySetEncoder(big, 16, nearest=0)
     enc_big.load_state_dict(enc_small.state_dict())  # the same weights fit any slot count
 
     def observation(layout, agents, landmarks, order):
@@ -57,6 +57,13 @@ def test_entity_encoder_is_a_set_function_independent_of_the_slot_count():
     th.testing.assert_close(a, b)
     c = enc_small(observation(small, agents[:1], landmarks, lambda e: e))
     assert not th.allclose(a, c), "a seen agent must change the encoding"
+    # With the nearest entities also read in detail, order matters, the slot count still does not.
+    detail_small, detail_big = EntitySetEncoder(small, 16, nearest=2), EntitySetEncoder(big, 16, nearest=2)
+    detail_big.load_state_dict(detail_small.state_dict())
+    th.testing.assert_close(
+        detail_small(observation(small, agents, landmarks, lambda e: e)),
+        detail_big(observation(big, agents, landmarks, lambda e: e)),
+    )
 
 
 def test_matched_rewards_average_to_the_shared_team_reward():
@@ -156,3 +163,19 @@ def test_seeds_have_one_job_each():
         check_selection_seed(EVAL_SEED, 300)
     with pytest.raises(ValueError, match="they never choose"):
         choose_model("models", episodes=10, seed=EVAL_SEED)  # refused before any episode
+
+
+def test_a_pair_must_share_one_recipe_and_budget():
+    import yaml
+
+    from sb3_macd.fairness import check_same_recipe, recipe_differences
+
+    macd = yaml.safe_load(open("sb3_macd/configs/navigation_macd.yaml"))
+    transfer = yaml.safe_load(open("sb3_macd/configs/navigation_transfer.yaml"))
+    assert recipe_differences(macd, transfer) == []  # the package's own pair: one recipe
+    longer = {**transfer, "total_timesteps": transfer["total_timesteps"] + 800_000}
+    with pytest.raises(ValueError, match="total_timesteps"):
+        check_same_recipe({"macd": macd, "transfer": longer})
+    # The shipped N=6 pair of the first design: its third stage ran 4 epochs for MACD-RL and 10 for TRANSFER.
+    shipped = {m: yaml.safe_load(open(f"models/navigation_n6_{m}.yaml")) for m in ("macd", "transfer")}
+    assert recipe_differences(*shipped.values()) == ["algo_kwargs.n_epochs: 4 != 10"]

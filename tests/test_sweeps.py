@@ -273,3 +273,18 @@ def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done
     assert searcher.suggest("t9")["cell"]["id"] == waiting.id
     searcher.on_trial_complete("t1", error=True)  # a failed start releases its dependant, which fails with the reason
     assert searcher.suggest("t10")["cell"]["depends_on"] == first[1]
+
+
+def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings(tmp_path):
+    pytest.importorskip("ray")
+    spec = tmp_path / "both.yaml"
+    spec.write_text(
+        "name: both\ncell: {env: navigation, methods: [macd, transfer], timesteps: 4096}\n"
+        "space:\n  algo_kwargs.learning_rate: {loguniform: [1.0e-4, 1.0e-3]}\n"
+        "  algo_kwargs.target_kept_fraction: {uniform: [0.3, 0.6]}\n"
+    )
+    _, searches = experiments.load_searches(spec)
+    assert set(searches) == {"macd", "transfer"}
+    assert set(searches["macd"][1]) == {"algo_kwargs.learning_rate", "algo_kwargs.target_kept_fraction"}
+    assert set(searches["transfer"][1]) == {"algo_kwargs.learning_rate"}
+    assert searches["macd"][0]["total_timesteps"] == searches["transfer"][0]["total_timesteps"] == 4096

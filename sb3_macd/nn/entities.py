@@ -26,39 +26,53 @@ class EntitySetEncoder(nn.Module):
     in the batch are cut before any work. The per-slot work is one narrow layer: at N = 15
     an agent has up to about 30 entities in range, and a wide per-slot MLP made the update several times slower.
 
+    Each entity's features gain its distance (the norm of its first two, the relative position), so that
+    "nearest" is one linear score away. With ``nearest > 0`` the ``nearest`` closest entities of each kind are
+    also read in detail, as the first design's fixed slots were (flat, closest first, flags included): the set
+    summary adds everything else in range to that.
+
     :param layout: ``{"own": int, "kinds": [[name, width, slots], ...]}`` (:class:`sb3_macd.envs.base.ObsLayout`)
     :param hidden_dim: output width, and the width of the agent's own embedding
     :param entity_dim: width of an entity's embedding (default ``hidden_dim // 2``)
     :param n_heads: attention heads per kind
+    :param nearest: closest entities per kind also read in detail (0: the set summary alone)
     """
 
-    def __init__(self, layout: dict[str, Any], hidden_dim: int, entity_dim: int | None = None, n_heads: int = 4) -> None:
+    def __init__(
+        self, layout: dict[str, Any], hidden_dim: int, entity_dim: int | None = None, n_heads: int = 4, nearest: int = 4
+    ) -> None:
         super().__init__()
         self.own_dim = int(layout["own"])
         self.kinds = [(str(name), int(width), int(slots)) for name, width, slots in layout["kinds"]]
         self.obs_dim = self.own_dim + sum(width * slots for _, width, slots in self.kinds)
         self.entity_dim = int(entity_dim or max(1, hidden_dim // 2))
         self.n_heads = int(n_heads)
-        self.own = mlp([self.own_dim, hidden_dim], last_activation=True)
-        self.entity = nn.ModuleList(mlp([width - 1, self.entity_dim], last_activation=True) for _, width, _ in self.kinds)
+        self.nearest = [min(int(nearest), slots) for _, _, slots in self.kinds]
+        detail = self.own_dim + sum(k * width for k, (_, width, _) in zip(self.nearest, self.kinds))
+        self.own = mlp([detail, hidden_dim], last_activation=True)
+        self.entity = nn.ModuleList(mlp([width, self.entity_dim], last_activation=True) for _, width, _ in self.kinds)
         self.query = nn.ModuleList(nn.Linear(hidden_dim, self.n_heads * self.entity_dim) for _ in self.kinds)
         summary = self.n_heads * self.entity_dim
         self.out = mlp([hidden_dim + summary * len(self.kinds), hidden_dim, hidden_dim], last_activation=True)
 
     def split(self, obs: th.Tensor) -> tuple[th.Tensor, list[tuple[th.Tensor, th.Tensor]]]:
-        """Own features ``(B, N, own)`` and, per kind, slot features ``(B, N, k, width - 1)`` and flags ``(B, N, k)``,
-        with ``k`` cut to the most slots visible anywhere in the batch."""
+        """The detail (own features and the nearest slots, flat) ``(B, N, detail)`` and, per kind, slot features
+        with the distance appended ``(B, N, k, width)`` and flags ``(B, N, k)``, with ``k`` cut at the last slot
+        visible anywhere in the batch."""
         own, rest = obs[..., : self.own_dim], obs[..., self.own_dim :]
-        kinds = []
-        for _, width, slots in self.kinds:
+        detail, kinds = [own], []
+        for (_, width, slots), nearest in zip(self.kinds, self.nearest):
             block, rest = rest[..., : width * slots], rest[..., width * slots :]
+            detail.append(block[..., : width * nearest])
             block = block.unflatten(-1, (slots, width))
             flags = block[..., -1]
             # Up to the last slot visible anywhere in the batch (the scenarios put padding last; any order works).
             position = th.arange(1, slots + 1, device=obs.device, dtype=obs.dtype)
             used = int(((flags > 0) * position).amax()) if flags.numel() else 0
-            kinds.append((block[..., :used, :-1], flags[..., :used]))
-        return own, kinds
+            features = block[..., :used, :-1]
+            distance = features[..., :2].norm(dim=-1, keepdim=True)
+            kinds.append((th.cat([features, distance], dim=-1), flags[..., :used]))
+        return th.cat(detail, dim=-1), kinds
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
         if obs.shape[-1] != self.obs_dim:
