@@ -1,3 +1,4 @@
+# studies/design_n6_v1: the current design's first set encoder (attention over the entities alone: no nearest-4 detail, no distance), navigation curriculum 3 -> 6 from scratch, 30 minutes; stopped at 15 (commit 37347d4)
 env: navigation
 env_kwargs:
   n_agents: 6

@@ -1,7 +1,10 @@
+# studies/design_n15: navigation N=15 from scratch, 15 minutes; cell 'first_transfer': transfer, env {'k_agents': 4, 'k_landmarks': 4}, policy {'critic': 'team', 'obs_layout': None}, algo {'ratio_mode': 'joint'}
 env: navigation
 env_kwargs:
-  n_agents: 6
-method: macd
+  n_agents: 15
+  k_agents: 4
+  k_landmarks: 4
+method: transfer
 seed: 0
 n_envs: 32
 total_timesteps: 6000000
@@ -11,10 +14,8 @@ policy_kwargs:
   n_heads: 4
   n_hops: 2
   tau: 1.0
-  edge_fn: monotone
-  edge_threshold: 1.0
-  kl_norm: true
-  detach_kl: true
+  critic: team
+  obs_layout: null
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -27,21 +28,13 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  cd_kl_weight: 0.1
-  target_kept_fraction: null
-  target_messages: 2.5
-  lagrange_lr: 0.5
-  comm_coef: 0.0
+  ratio_mode: joint
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
-curriculum:
-- 3
-- 6
+curriculum: null
 curriculum_threshold: 0.8
-stop_success: null
-max_minutes: 30.0
 normalize_reward: true
 success_bonus: 10.0
-coverage_bonus: 0.0
 torch_threads: 1
+max_minutes: 15

@@ -1,0 +1,145 @@
+"""What held navigation back at N >= 15: probes of the current design's two changes, alone and together.
+
+    python train.py --config studies/design_n3/<cell>.yaml --out runs/design_n3/<cell> --threads 1   # each cell
+    python studies/design_probe.py [--collect] [--no-write]
+
+A probe is a folder of ``studies/<probe>/*.yaml`` configs; each config's run lives in ``runs/<probe>/<cell>`` and
+its evaluation log is kept in ``studies/records/<probe>/<cell>.evaluations.jsonl`` (``--collect`` copies it there,
+so the section regenerates without ``runs/``). Two cells run side by side, one torch thread each, on this
+2-core machine; minutes are the wall-clock that produced the model (evaluations included), so a cell's
+minutes also carry whatever else ran on the machine then (said in the section).
+
+Writes the "design_probe" section of benchmarks/RESULTS.md and ``studies/records/<probe>.png``: validation success
+against env-steps and against minutes, one line per cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shutil
+import sys
+
+import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_md import machine, update_section  # noqa: E402
+
+from sb3_macd.runs import read_jsonl  # noqa: E402
+
+RECORDS = ROOT / "studies" / "records"
+#: probe folder -> what it asks, and what each cell changes
+PROBES = {
+    "design_n6_v1": "navigation, curriculum 3 -> 6 (80% at N=3), from scratch, the set encoder's first version "
+    "(attention over the entities alone); stopped after 15 of its 30 minutes",
+    "design_n3": "navigation N=3, TRANSFER, from scratch, 6 minutes or 80% validation success (50 episodes every 50k steps)",
+    "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps)",
+}
+THRESHOLD = {"design_n6_v1": 0.8, "design_n3": 0.8, "design_n15": 0.5}
+
+
+def describe(config: dict) -> str:
+    policy, env = config.get("policy_kwargs", {}), config.get("env_kwargs", {})
+    seen = "4 slots, flat" if env.get("k_landmarks") == 4 else "every entity in range, set encoder"
+    credit = "agent values" if policy.get("critic", "agent") == "agent" else "team value"
+    return f"{config['method']}: {seen}; {credit}"
+
+
+def cell_rows(probe: str) -> list[dict]:
+    rows = []
+    for path in sorted((ROOT / "studies" / probe).glob("*.yaml")):
+        record = RECORDS / probe / f"{path.stem}.evaluations.jsonl"
+        if not record.is_file():
+            continue
+        config = yaml.safe_load(path.read_text())
+        evals = read_jsonl(record)
+        hit = next((e for e in evals if e["success"] >= THRESHOLD[probe]), None)
+        best = max(evals, key=lambda e: (e["success"], -e["steps"]))
+        last = evals[-1]
+        rows.append(
+            {
+                "cell": path.stem,
+                "what": describe(config),
+                "evals": evals,
+                "to_threshold": (hit["wall_time_min"], hit["timesteps"]) if hit else None,
+                "best": best,
+                "rate": last["timesteps"] / (60 * last["wall_time_min"]),
+                "last": last,
+            }
+        )
+    return rows
+
+
+def plot(probe: str, rows: list[dict]) -> pathlib.Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for row in rows:
+        steps = [e["timesteps"] for e in row["evals"]]
+        minutes = [e["wall_time_min"] for e in row["evals"]]
+        success = [e["success"] for e in row["evals"]]
+        axes[0].plot(steps, success, marker=".", label=f"{row['cell']} ({row['what']})")
+        axes[1].plot(minutes, success, marker=".")
+    axes[0].set_xlabel("env-steps")
+    axes[1].set_xlabel("minutes (wall-clock, one thread)")
+    axes[0].set_ylabel("validation success")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{probe}: {PROBES[probe]}", fontsize=9)
+    fig.tight_layout()
+    out = RECORDS / f"{probe}.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def section(probe: str, rows: list[dict]) -> list[str]:
+    threshold = int(100 * THRESHOLD[probe])
+    lines = [
+        f"**{probe}**: {PROBES[probe]}; seed 0; two cells side by side ({machine()}). Curves: `studies/records/{probe}.png`.",
+        "",
+        f"| cell | what | minutes to {threshold}% | steps to {threshold}% | best success / steps | env-steps/s | ran |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        hit = f"{r['to_threshold'][0]:.1f} | {r['to_threshold'][1]:,}" if r["to_threshold"] else "- | -"
+        best = f"{100 * r['best']['success']:.0f}% / {r['best']['steps']:.1f} at {r['best']['wall_time_min']:.1f} min"
+        ran = f"{r['last']['timesteps']:,} steps, {r['last']['wall_time_min']:.1f} min"
+        lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {r['rate']:,.0f} | {ran} |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--collect", action="store_true", help="copy runs/<probe>/<cell>/evaluations.jsonl to the records")
+    parser.add_argument("--no-write", action="store_true", help="print the section, leave RESULTS.md as it is")
+    args = parser.parse_args()
+    lines = [
+        "## What held navigation back at N >= 15: the current design's changes, probed (`studies/design_probe.py`)",
+        "",
+        "The current design changes two things against the first: every entity within detection range is observed",
+        "(32 slots per kind, read by a set encoder that also reads the nearest 4 of each kind in detail) instead of",
+        "the nearest 4 agents and 4 landmarks, and each agent gets its own value, GAE and ratio instead of one",
+        "pooled team value and the joint ratio. Each probe trains one cell per combination from scratch.",
+        "",
+    ]
+    for probe in PROBES:
+        if args.collect:
+            for run in sorted((ROOT / "runs" / probe).glob("*/evaluations.jsonl")):  # design_n6_v1: kept already
+                (RECORDS / probe).mkdir(parents=True, exist_ok=True)
+                shutil.copy(run, RECORDS / probe / f"{run.parent.name}.evaluations.jsonl")
+        rows = cell_rows(probe)
+        if not rows:
+            continue
+        plot(probe, rows)
+        lines += section(probe, rows) + [""]
+    print("\n".join(lines))
+    if not args.no_write:
+        update_section("design_probe", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
