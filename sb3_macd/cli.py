@@ -527,7 +527,8 @@ def sweep_evaluation(args: argparse.Namespace) -> int:
 
 
 def make_team_size(env_name: str, env_kwargs: dict[str, Any]) -> int:
-    from sb3_macd.training import TEAM_SIZE_KEY, _default_kwarg
+    from sb3_macd.envs import scenario_class
+    from sb3_macd.training import TEAM_SIZE_KEY
 
     key = TEAM_SIZE_KEY[env_name]
-    return int(env_kwargs.get(key, _default_kwarg(env_name, key)))
+    return int(env_kwargs.get(key, scenario_class(env_name).default(key)))

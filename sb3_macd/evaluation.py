@@ -141,7 +141,7 @@ def policy_pass(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> 
     policy.set_training_mode(False)
     with th.no_grad(), policy.at_team_size(obs["obs"].shape[1]):
         obs_tensor, _ = policy.obs_to_tensor(obs)
-        distribution, _, comm = policy._run(obs_tensor, deterministic)
+        distribution, comm = policy.distribution_and_communication(obs_tensor, deterministic)
         actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()
     return actions.reshape(batch, -1), comm
 

@@ -503,6 +503,14 @@ class MACDPolicy(ActorCriticPolicy):
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         return self._run(observation, deterministic)[0].get_actions(deterministic=deterministic)
 
+    def distribution_and_communication(
+        self, obs: PyTorchObs, deterministic: bool = False
+    ) -> tuple[SharedCategoricalDistribution, CommOutput]:
+        """One pass over tensor observations: the action distribution and what the communication did (the kept
+        edges, the attention, the CDN's internals), for evaluation and pictures."""
+        distribution, _, comm = self._run(obs, deterministic)
+        return distribution, comm
+
     @th.no_grad()
     def communication(self, obs: PyTorchObs, deterministic: bool = True) -> CommOutput:
         """Kept edges and attention for a batch of joint observations (for plots and logs)."""

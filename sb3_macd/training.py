@@ -129,7 +129,7 @@ def parse_schedule(value: Any) -> Any:
 
 
 def _default_kwarg(env: str, key: str) -> Any:
-    return inspect.signature(scenario_class(env).__init__).parameters[key].default
+    return scenario_class(env).default(key)
 
 
 def team_size(config: dict[str, Any]) -> int:

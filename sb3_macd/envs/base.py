@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -147,6 +148,11 @@ class Scenario:
         self.rngs: list[np.random.Generator] = []
         self._geometry: dict[tuple[int, int, int, int], tuple] = {}
         self.seed(seed)
+
+    @classmethod
+    def default(cls, key: str) -> Any:
+        """The default of constructor argument ``key`` (e.g. ``Navigation.default("n_agents")`` is 6)."""
+        return inspect.signature(cls.__init__).parameters[key].default
 
     # -- to be defined by scenarios --------------------------------------------------------------
     n_agents: int
