@@ -1,6 +1,6 @@
 """Why navigation N=15 stalls: each probe cell against the Table I chain's TRANSFER cell, at the same timesteps.
 
-    python train.py --sweep sb3_macd/sweeps/n15_probe.yaml --workers 2     # 12 minutes per cell
+    python train.py --sweep studies/sweeps/n15_probe.yaml --workers 2     # 12 minutes per cell
     python benchmarks/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--collect] [--no-write]
         [--first-chain runs/sweeps/table1_v1] [--shipped-chain runs/sweeps/table1_shipped]
 
@@ -24,7 +24,7 @@ from sb3_macd.experiments import load_sweep
 from sb3_macd.runs import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SPEC = ROOT / "sb3_macd" / "sweeps" / "n15_probe.yaml"
+SPEC = ROOT / "studies" / "sweeps" / "n15_probe.yaml"
 BASELINE = "nav15_transfer_s0"
 STORE = ROOT / "benchmarks" / "n15_probe"  # the runs' evaluation and TensorBoard logs, kept with --collect
 EPISODES = 50  # validation episodes per evaluation (the finetune config's eval_episodes)
@@ -112,7 +112,7 @@ def main() -> None:
             "## Why N=15 stalls: one change at a time (`benchmarks/n15_probe.py`)",
             "Navigation N=15, TRANSFER, from `models/wip/n6_r2/navigation_n6_transfer.zip` with "
             "`navigation_transfer_finetune.yaml` and its 3M-step schedule, seed 0: the Table I chain's cell and "
-            f"`sb3_macd/sweeps/n15_probe.yaml`'s cells, each changing one setting. Validation success (%, 50 "
+            f"`studies/sweeps/n15_probe.yaml`'s cells, each changing one setting. Validation success (%, 50 "
             "episodes, deterministic) every 100k steps while the probes ran; the summary: each run's evaluations "
             "against the chain's at the same steps (binomial standard error of the difference); reward: the mean "
             "per-step reward (minus the mean matched agent-landmark distance) of those episodes; clip fraction "

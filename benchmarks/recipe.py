@@ -1,6 +1,6 @@
 """The faster recipe (issue "Table I"): wall-clock minutes to 95% validation success at navigation N=6.
 
-    python train.py --sweep sb3_macd/sweeps/recipe_n6.yaml --workers 2     # the runs (about 30 min a cell)
+    python train.py --sweep studies/sweeps/recipe_n6.yaml --workers 2     # the runs (about 30 min a cell)
     python benchmarks/recipe.py [--sweep runs/sweeps/recipe_n6] [--no-write] [--plot benchmarks/recipe_n6.png]
 
 Reads each run of the sweep (its ``evaluations.jsonl``: every 100k steps, 50 validation episodes, deterministic,
@@ -21,7 +21,7 @@ from sb3_macd.experiments import load_sweep
 from sb3_macd.runs import read_jsonl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SPEC = ROOT / "sb3_macd" / "sweeps" / "recipe_n6.yaml"
+SPEC = ROOT / "studies" / "sweeps" / "recipe_n6.yaml"
 TARGET = 0.95
 FINAL_TEAM = 6
 LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER"}
@@ -103,7 +103,7 @@ def main() -> None:
     lines = [
         "## The recipe: minutes to 95% at navigation N=6 (`benchmarks/recipe.py`)",
         "",
-        "`sb3_macd/sweeps/recipe_n6.yaml`: navigation N=6 from scratch with each method's shipped stage-1 config",
+        "`studies/sweeps/recipe_n6.yaml`: navigation N=6 from scratch with each method's shipped stage-1 config",
         "(curriculum 3 -> 6), one change per recipe; seed 0; the run stops at the first evaluation at N=6 with",
         f"at least {TARGET:.0%} success (50 validation episodes every 100k steps, deterministic) or after 30 minutes.",
         "Both methods of a recipe ran side by side, one torch thread each "
@@ -118,7 +118,7 @@ def main() -> None:
         "",
         "Recipes (MACD-RL's settings where a recipe has both methods; TRANSFER's are the same without the filter's; the "
         "starting point is the stage-1 config "
-        "before this study, `sb3_macd/sweeps/recipe_n6/`):",
+        "before this study, `studies/sweeps/recipe_n6/`):",
         "",
     ]
     recipes: dict[str, list] = {}

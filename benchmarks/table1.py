@@ -3,7 +3,7 @@
     python benchmarks/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1_shipped]
 
 Per N and method the model is ``models/navigation_n<N>_<method>.zip`` when it is shipped; otherwise, with
-``--wip DIR`` (a Table I sweep folder, ``sb3_macd/sweeps/table1_shipped.yaml``), the newest checkpoint of that
+``--wip DIR`` (a Table I sweep folder, ``studies/sweeps/table1_shipped.yaml``), the newest checkpoint of that
 cell's run, marked "in training" with its steps; otherwise the row says no model is trained. Beside it, the
 shipped N=6 models run zero-shot at each N. Each model runs ``--episodes`` episodes on the evaluation seeds
 (1,000,000 + k), acting deterministically, as ``evaluate.py`` does; Welch's t-test (5%) against TRANSFER, the
@@ -183,7 +183,7 @@ def main() -> None:
         [
             "## Table I: cooperative navigation (`benchmarks/table1.py`)",
             how,
-            "**Trained at each N** (N=6: the shipped models; N >= 15: `sb3_macd/sweeps/table1_shipped.yaml`, a "
+            "**Trained at each N** (N=6: the shipped models; N >= 15: `studies/sweeps/table1_shipped.yaml`, a "
             "chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with `navigation_<method>_finetune.yaml`, the "
             "same for both methods; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's model chosen by the "
             "checkpoint rule of `models/pick.py` on 300 validation episodes; minutes include the N=6 models').",

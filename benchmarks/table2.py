@@ -4,7 +4,7 @@
 
 Evaluates ``models/predator_prey_<team>_<method>.zip`` (trained against ``prey_policy="flee"``, the default) and
 ``benchmarks/prey/predator_prey_<team>_evade_<method>.zip`` (the same models fine-tuned against
-``prey_policy="evade"`` by ``sb3_macd/sweeps/prey_evade.yaml``) for ``--episodes`` episodes on the evaluation
+``prey_policy="evade"`` by ``studies/sweeps/prey_evade.yaml``) for ``--episodes`` episodes on the evaluation
 seeds, acting deterministically, each on the prey it was trained against; the shipped models also run zero-shot
 against the evading prey. Writes the "Table II" section of benchmarks/RESULTS.md: per team, success, steps
 (until every prey is captured, or the 100-step limit), reward and messages per agent per step for MACD-RL and
@@ -118,7 +118,7 @@ def main() -> None:
             "**The same models zero-shot against the evading prey** (`prey_policy=evade`: takes the move that "
             "leaves the nearest predator farthest away 3 steps ahead, running for the gaps).",
             table(shipped, args.episodes, prey="evade"),
-            "**Fine-tuned against the evading prey** (`sb3_macd/sweeps/prey_evade.yaml`: each shipped model "
+            "**Fine-tuned against the evading prey** (`studies/sweeps/prey_evade.yaml`: each shipped model "
             "600k more steps with `prey_policy=evade`, both methods alike; models in benchmarks/prey/; minutes "
             "include the shipped model's).",
             table(evade, args.episodes),

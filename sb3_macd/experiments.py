@@ -44,7 +44,6 @@ import yaml
 from sb3_macd.extras import require
 from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, validate_config
 
-SWEEP_DIR = pathlib.Path(__file__).parent / "sweeps"
 SPEC_KEYS = {"name", "description", "methods", "seeds", "pick_episodes", "defaults", "cells"}
 #: config settings a cell may set besides its own keys (seed comes from the seeds axis)
 CELL_SETTINGS = set(DEFAULTS) - {"env", "method", "seed", "total_timesteps"}

@@ -51,9 +51,12 @@ def test_a_bad_spec_is_a_one_line_error_before_anything_starts(tmp_path, capsys,
     assert not out.exists()
 
 
-@pytest.mark.parametrize("spec", sorted(p.name for p in (ROOT / "sb3_macd" / "sweeps").glob("*.yaml")))
+SPECS = [*(ROOT / "sb3_macd" / "sweeps").glob("*.yaml"), *(ROOT / "studies" / "sweeps").glob("*.yaml")]
+
+
+@pytest.mark.parametrize("spec", sorted(str(p.relative_to(ROOT)) for p in SPECS))
 def test_every_shipped_spec_loads(spec, tmp_path):
-    path = ROOT / "sb3_macd" / "sweeps" / spec
+    path = ROOT / spec
     if "space" in yaml.safe_load(path.read_text()):
         experiments.load_search(path)
     else:

@@ -2,7 +2,7 @@
 # minutes to 95% validation success at N=6 (50 episodes, every 100k steps), capped at 30 minutes of training.
 # One recipe per cell, both methods side by side with one torch thread each (--workers 2), seed 0; each cell
 # changes one thing against the one before it. The table: python benchmarks/recipe.py (RESULTS.md "The recipe").
-#   python train.py --sweep sb3_macd/sweeps/recipe_n6.yaml --workers 2      # resume: the same command
+#   python train.py --sweep studies/sweeps/recipe_n6.yaml --workers 2      # resume: the same command
 name: recipe_n6
 methods: [macd, transfer]
 seeds: [0]

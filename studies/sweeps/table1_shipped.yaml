@@ -5,7 +5,7 @@
 # (benchmarks/RESULTS.md, "Why N=15 stalls": 32.2% mean validation success over the first 1M steps from the shipped
 # N=6 TRANSFER against 10.6% from n6_r2), and the re-shipped N=6 MACD-RL (the filter's stage with the beta-VAE)
 # runs zero-shot at N=15 at 41% against the table1 chain's trained 28%.
-#   python train.py --sweep sb3_macd/sweeps/table1_shipped.yaml --workers 2      # resume: the same command
+#   python train.py --sweep studies/sweeps/table1_shipped.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1_shipped
 name: table1_shipped
 methods: [macd, transfer]

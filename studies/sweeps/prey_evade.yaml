@@ -1,6 +1,6 @@
 # Table II with the harder prey (prey_policy: evade, see PredatorPrey): each cell fine-tunes the shipped model of
 # its team size and method (trained against the default fleeing prey) for 600k steps, the same for both methods.
-#   python train.py --sweep sb3_macd/sweeps/prey_evade.yaml --workers 2
+#   python train.py --sweep studies/sweeps/prey_evade.yaml --workers 2
 #   python evaluate.py --sweep runs/sweeps/prey_evade
 name: prey_evade
 methods: [macd, transfer]

@@ -10,7 +10,7 @@
 # not recover with the beta-VAE; RESULTS.md, "Table I".)
 # Budgets: 3M steps at N=15, 1.5M at N=20, 1M at N=29 (the same for both methods): what one 3-hour session's two
 # cores finish after N=15 (about 1,000 / 750 / 500 env-steps per second at N = 15 / 20 / 29, two runs side by side).
-#   python train.py --sweep sb3_macd/sweeps/table1.yaml --workers 2      # resume: the same command
+#   python train.py --sweep studies/sweeps/table1.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1
 name: table1
 methods: [macd, transfer]

@@ -3,7 +3,7 @@
 # against the chain's TRANSFER cell (the same start models/wip/n6_r2, config, seed and 3M-step schedule) and
 # stops after 12 minutes; compare its evaluations.jsonl with runs/sweeps/table1/nav15_transfer_s0's at the same
 # timesteps (python benchmarks/n15_probe.py).
-#   python train.py --sweep sb3_macd/sweeps/n15_probe.yaml --workers 2
+#   python train.py --sweep studies/sweeps/n15_probe.yaml --workers 2
 name: n15_probe
 methods: [transfer]
 seeds: [0]
