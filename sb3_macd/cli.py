@@ -9,7 +9,7 @@ import pathlib
 import shlex
 from typing import Any
 
-from sb3_macd.evaluation import EVAL_SEED, results_table, run_episodes
+from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.seeds import check_training_seed
 
@@ -368,6 +368,12 @@ def evaluate_parser() -> argparse.ArgumentParser:
     _add_team_flags(p)
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode k runs on seed SEED + k (default {EVAL_SEED})")
     p.add_argument("--stochastic", action="store_true", help="sample actions and edges instead of acting deterministically")
+    p.add_argument(
+        "--edges",
+        choices=EDGE_RULES,
+        default="argmax",
+        help="MACD-RL acting deterministically: keep the argmax edges (default, the tables' rule) or sample them",
+    )
     p.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
     p.add_argument("--out", help="also write the table (or, with --format json, the per-episode results) to this file")
     p.add_argument(
@@ -468,6 +474,7 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                 seed=args.seed,
                 deterministic=not args.stochastic,
                 name=model_label(path),
+                edges=args.edges,
             )
             result.extra = {"model": path, "env": env_name, "env_kwargs": env_kwargs, "seed": args.seed}
             results[path] = result

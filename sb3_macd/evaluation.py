@@ -83,6 +83,10 @@ class EpisodeResults:
         return cls(name or record["name"], **arrays)
 
 
+#: what a MACD-RL model acting deterministically does with its edges (``run_episodes(edges=...)``)
+EDGE_RULES = ("argmax", "sample")
+
+
 def run_episodes(
     model: Any,
     env_name: str,
@@ -91,14 +95,33 @@ def run_episodes(
     seed: int = EVAL_SEED,
     deterministic: bool = True,
     name: str = "model",
+    edges: str = "argmax",
 ) -> EpisodeResults:
     """Run ``episodes`` episodes of ``model`` (anything with SB3's ``predict``) on seeds ``seed + k``.
 
     Episodes run side by side in one batched VecEnv (up to 100 at a time); each env's first episode counts.
+
+    :param edges: a MACD-RL model acting deterministically keeps its ``"argmax"`` edges (the tables' rule) or
+        ``"sample"`` edges as in training (its actions and cognitions stay deterministic)
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    env_kwargs = dict(env_kwargs or {})
+    if edges not in EDGE_RULES:
+        raise ValueError(f"edges must be one of {EDGE_RULES}, got {edges!r}")
+    cdn = getattr(getattr(getattr(model, "policy", None), "features_extractor", None), "cdn", None)
+    previous = getattr(cdn, "deterministic_edges", None)
+    if cdn is not None:
+        cdn.deterministic_edges = edges
+    try:
+        return _run_episodes(model, env_name, dict(env_kwargs or {}), episodes, seed, deterministic, name)
+    finally:
+        if cdn is not None:
+            cdn.deterministic_edges = previous
+
+
+def _run_episodes(
+    model: Any, env_name: str, env_kwargs: dict[str, Any], episodes: int, seed: int, deterministic: bool, name: str
+) -> EpisodeResults:
     columns: dict[str, list[float]] = {key: [] for key in ("success", "steps", "reward", "messages", "candidates")}
     for start in range(0, episodes, _MAX_BATCH):
         n = min(_MAX_BATCH, episodes - start)

@@ -283,3 +283,17 @@ def test_the_update_sees_the_edges_the_rollout_sampled():
     stored, resampled = _approx_kls(True), _approx_kls(False)
     assert max(stored) < 0.1, stored
     assert min(resampled) > 1.0, resampled
+
+
+def test_the_evaluation_rule_for_edges_is_argmax_or_sampled_and_is_restored():
+    model = MACDPPO("MACDPolicy", nav(1, 6), seed=0, policy_kwargs=dict(hidden_dim=16, cognition_dim=4))
+    cdn = model.policy.features_extractor.cdn
+    cdn.edge_fn.threshold.data.fill_(0.0)  # x = log(1 + KL) >= 0: the argmax keeps no edge, a sample keeps some
+    kept = {
+        rule: run_episodes(model, "navigation", {"n_agents": 6}, episodes=4, edges=rule).summary()["kept_fraction"]
+        for rule in ("argmax", "sample")
+    }
+    assert kept["argmax"] == 0.0 and kept["sample"] > 0.1, kept
+    assert cdn.deterministic_edges == "argmax"
+    with pytest.raises(ValueError, match="edges must be one of"):
+        run_episodes(model, "navigation", {"n_agents": 6}, episodes=1, edges="all")

@@ -170,6 +170,9 @@ class CognitionDifferenceNetwork(nn.Module):
         if not 0.0 < kl_norm_momentum <= 1.0:
             raise ValueError(f"kl_norm_momentum must be in (0, 1], got {kl_norm_momentum}")
         self.tau = float(tau)
+        #: edges when acting deterministically: "argmax" (keep iff f(x) > 0) or "sample" (Gumbel samples, as in
+        #: training; the cognition is still the posterior mean). Set by the evaluation, not saved with the model.
+        self.deterministic_edges = "argmax"
         #: the logistic noise of the last sampled edges (read by MACDPPO's rollout buffer)
         self.last_edge_noise: th.Tensor | None = None
         self.kl_norm = bool(kl_norm)
@@ -230,8 +233,10 @@ class CognitionDifferenceNetwork(nn.Module):
         kl = pairwise_gaussian_kl(mu.detach(), logvar.detach()) if self.detach_kl else pairwise_gaussian_kl(mu, logvar)
         x = self.edge_input(kl, comm)
         margin = self.edge_fn(x)
-        if deterministic:
+        if deterministic and self.deterministic_edges == "argmax":
             keep = (margin > 0).to(obs.dtype)
+        elif deterministic:  # sampled edges with fresh noise, for acting
+            keep = gumbel_keep(margin, self.tau)
         else:
             if edge_noise is None:
                 edge_noise = logistic_noise(margin)
