@@ -77,17 +77,21 @@ def plot(probe: str, rows: list[dict]) -> pathlib.Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharey="row", sharex="col")
     for row in rows:
         steps = [e["timesteps"] for e in row["evals"]]
         minutes = [e["wall_time_min"] for e in row["evals"]]
         success = [e["success"] for e in row["evals"]]
-        axes[0].plot(steps, success, marker=".", label=f"{row['cell']} ({row['what']})")
-        axes[1].plot(minutes, success, marker=".")
-    axes[0].set_xlabel("env-steps")
-    axes[1].set_xlabel("minutes (wall-clock, one thread)")
-    axes[0].set_ylabel("validation success")
-    axes[0].legend(fontsize=7, loc="upper left")
+        reward = [e["reward"] for e in row["evals"]]
+        line = axes[0, 0].plot(steps, success, marker=".", label=f"{row['cell']} ({row['what']})")[0]
+        axes[0, 1].plot(minutes, success, marker=".", color=line.get_color())
+        axes[1, 0].plot(steps, reward, marker=".", color=line.get_color())
+        axes[1, 1].plot(minutes, reward, marker=".", color=line.get_color())
+    for ax in axes[1]:
+        ax.set_xlabel("env-steps" if ax is axes[1, 0] else "minutes (wall-clock, one thread)")
+    axes[0, 0].set_ylabel("validation success")
+    axes[1, 0].set_ylabel("validation reward per step")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
     fig.suptitle(f"{probe}: {PROBES[probe]}", fontsize=9)
     fig.tight_layout()
     out = RECORDS / f"{probe}.png"
@@ -101,14 +105,18 @@ def section(probe: str, rows: list[dict]) -> list[str]:
     lines = [
         f"**{probe}**: {PROBES[probe]}; seed 0; two cells side by side ({machine()}). Curves: `studies/records/{probe}.png`.",
         "",
-        f"| cell | what | minutes to {threshold}% | steps to {threshold}% | best success / steps | env-steps/s | ran |",
-        "|---|---|---|---|---|---|---|",
+        f"| cell | what | minutes to {threshold}% | steps to {threshold}% | best success / steps | last reward "
+        "| best reward | env-steps/s | ran |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         hit = f"{r['to_threshold'][0]:.1f} | {r['to_threshold'][1]:,}" if r["to_threshold"] else "- | -"
         best = f"{100 * r['best']['success']:.0f}% / {r['best']['steps']:.1f} at {r['best']['wall_time_min']:.1f} min"
+        top = max(r["evals"], key=lambda e: e["reward"])
+        rewards = f"{r['last']['reward']:.3f} | {top['reward']:.3f} at {top['wall_time_min']:.1f} min"
         ran = f"{r['last']['timesteps']:,} steps, {r['last']['wall_time_min']:.1f} min"
-        lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {r['rate']:,.0f} | {ran} |")
+        lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {rewards} | {r['rate']:,.0f} | {ran} |")
+    lines += ["", "Reward: the validation episodes' mean per-step reward (minus the mean matched agent-landmark distance)."]
     return lines
 
 

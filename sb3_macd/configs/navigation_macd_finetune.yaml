@@ -39,7 +39,7 @@ algo_kwargs:
   cd_kl_weight: 0.1
   # No communication budget at N=6: the monotone f alone keeps about half of the in-range edges, in fewer steps
   # than with a budget (benchmarks/RESULTS.md, "The filter's trade-off", nav6; the shipped model, kept 0.53:
-  # sweeps/n6_filter.yaml). Larger teams hold the expected kept fraction at 0.4 (sweeps/table1.yaml, the other
+  # studies/sweeps/n6_filter.yaml). Larger teams hold the expected kept fraction at 0.4 (studies/sweeps/table1.yaml, the other
   # configs), with a Lagrange multiplier.
   target_kept_fraction: null
   lagrange_lr: 0.5

@@ -1,4 +1,4 @@
-# The stage-1 recipe of navigation N=6, method "macd", as it was before the recipe study (sweeps/recipe_n6.yaml):
+# The stage-1 recipe of navigation N=6, method "macd", as it was before the recipe study (studies/sweeps/recipe_n6.yaml):
 # the study's starting point, kept so that its cells keep their configs. The shipped config is configs/navigation_macd.yaml.
 env: navigation
 env_kwargs:
