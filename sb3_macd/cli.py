@@ -11,6 +11,7 @@ from typing import Any
 
 from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.runs import RunDir
 from sb3_macd.seeds import check_training_seed
 
 TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
@@ -278,7 +279,7 @@ def train_main(argv: list[str] | None = None) -> int:
                 from sb3_macd.runs import checkpoint_run_dir
 
                 out = checkpoint_run_dir(args.resume)  # a resume continues in the checkpoint's own run folder
-                if not ((out / "run.json").is_file() or (out / "config.yaml").is_file()):
+                if not RunDir(out).is_run():
                     raise ValueError(f"{out} is not a run folder (no run.json or config.yaml): pass --out for the resumed run")
             else:
                 out = pathlib.Path("runs") / run_name(run_config)
@@ -311,7 +312,7 @@ def train_main(argv: list[str] | None = None) -> int:
 def print_training_summary(final: pathlib.Path) -> None:
     """What the user needs at the end of a run: the team size reached, the final evaluation, what to run next."""
     run_dir = final.parent
-    record = json.loads((run_dir / "training.json").read_text())
+    record = RunDir(run_dir).training()
     last = record.get("final_evaluation")
     if record.get("stopped_by") == "max_minutes":
         print(f"note: stopped after max_minutes, at team size {record['team_size']}")

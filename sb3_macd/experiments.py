@@ -42,6 +42,7 @@ from typing import Any
 import yaml
 
 from sb3_macd.extras import require
+from sb3_macd.runs import RunDir
 from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, validate_config
 
 SPEC_KEYS = {"name", "description", "methods", "seeds", "pick_episodes", "defaults", "cells"}
@@ -385,7 +386,7 @@ def _train_and_choose(
     from sb3_macd.training import choose_model, train
 
     init = _wait_for(cell.run_dir.parent / cell.depends_on) if cell.depends_on else cell.init_file
-    resume = newest_checkpoint(cell.run_dir) if (cell.run_dir / "run.json").is_file() else None
+    resume = newest_checkpoint(cell.run_dir) if RunDir(cell.run_dir).run_file.is_file() else None
     on_eval = lambda e: report({k: e[k] for k in ("timesteps", "success", "steps", "reward", "team_size")})  # noqa: E731
     train(
         cell.config,
@@ -399,7 +400,7 @@ def _train_and_choose(
     )
     chosen, scores = choose_model(cell.run_dir, pick_episodes)
     shutil.copy(cell.run_dir / chosen["file"], cell.run_dir / CHOSEN)
-    record = json.loads((cell.run_dir / "training.json").read_text())
+    record = RunDir(cell.run_dir).training()
     result = {
         "timesteps": int(record["timesteps"]),
         "success": chosen["success"],
@@ -887,7 +888,6 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from sb3_macd.runs import read_jsonl
     from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
     path = check_output(path, FIGURE_SUFFIXES, "--plot")
@@ -897,7 +897,7 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
     for column, env in enumerate(envs):
         lines: dict[tuple[str, str], list[dict[str, np.ndarray]]] = {}
         for cell in (c for c in cells if c["env"] == env):
-            rows = read_jsonl(pathlib.Path(cell["run_dir"]) / "evaluations.jsonl")
+            rows = RunDir(cell["run_dir"]).evaluations()
             if rows:
                 curve = {k: np.array([r[k] for r in rows], dtype=float) for k in ("timesteps", "success", "steps")}
                 curve["success"] *= 100

@@ -16,6 +16,7 @@ What a run folder guarantees:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import os
@@ -26,14 +27,68 @@ import uuid
 from collections.abc import Iterator
 from typing import Any
 
-from sb3_macd.serialization import add_extras, read_extra
+from sb3_macd.envs import scenario_class
+from sb3_macd.serialization import (
+    add_extras,
+    normalizer_from_state,
+    normalizer_path,
+    normalizer_state,
+    read_extra,
+    read_normalizer,
+)
 
 RUN_FILE = "run.json"
+TRAINING_FILE = "training.json"
+EVALUATIONS_FILE = "evaluations.jsonl"
+CONFIG_FILE = "config.yaml"
 NORMALIZER = "sb3_macd/normalizer.json"
 RUN_STATE = "sb3_macd/run_state.json"
 #: what makes a folder a run's (anything else in it is left alone)
-RUN_CONTENT = (RUN_FILE, "config.yaml", "model.zip", "best_model.zip", "best_model.json", "checkpoints",
-               "evaluations.jsonl", "training.json", "tb", "README.md")  # fmt: skip
+RUN_CONTENT = (RUN_FILE, CONFIG_FILE, "model.zip", "best_model.zip", "best_model.json", "checkpoints",
+               EVALUATIONS_FILE, TRAINING_FILE, "tb", "README.md")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class RunDir:
+    """A run folder (``train.py --out``): the names of its files and their readers, in one place.
+
+    ``run.json`` (what started it), ``config.yaml`` (the resolved config), ``training.json`` (timesteps, team size,
+    wall-clock segments, final evaluation), ``evaluations.jsonl`` (one line per evaluation during training),
+    ``checkpoints/``, ``model.zip``, ``best_model.zip``, ``tb/``, ``README.md`` (the model card).
+    """
+
+    path: pathlib.Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", pathlib.Path(self.path))
+
+    @property
+    def run_file(self) -> pathlib.Path:
+        return self.path / RUN_FILE
+
+    @property
+    def config_file(self) -> pathlib.Path:
+        return self.path / CONFIG_FILE
+
+    @property
+    def training_file(self) -> pathlib.Path:
+        return self.path / TRAINING_FILE
+
+    @property
+    def evaluations_file(self) -> pathlib.Path:
+        return self.path / EVALUATIONS_FILE
+
+    def is_run(self) -> bool:
+        """True for a folder that train.py made (its run.json or config.yaml is there)."""
+        return self.run_file.is_file() or self.config_file.is_file()
+
+    def training(self) -> dict[str, Any]:
+        """``training.json`` as a dict (FileNotFoundError when the run has none yet)."""
+        return json.loads(self.training_file.read_text())
+
+    def evaluations(self) -> list[dict[str, Any]]:
+        """The evaluations during training, oldest first ([] before the first)."""
+        return read_jsonl(self.evaluations_file)
 
 
 def atomic_write(path: pathlib.Path, payload: bytes) -> None:
@@ -49,8 +104,6 @@ def atomic_write(path: pathlib.Path, payload: bytes) -> None:
 
 def save_checkpoint(model: Any, path: pathlib.Path, run_state: dict[str, Any]) -> pathlib.Path:
     """The model, its reward normaliser and ``run_state`` as one zip, renamed into place."""
-    from sb3_macd.training import normalizer_state
-
     buffer = io.BytesIO()
     model.save(buffer)
     extras = {RUN_STATE: {**run_state, "timesteps": int(model.num_timesteps)}}
@@ -67,7 +120,6 @@ def read_run_state(path: str | os.PathLike) -> dict[str, Any] | None:
 
 def read_checkpoint_normalizer(path: str | os.PathLike) -> Any | None:
     """The reward normaliser saved with a model: inside the zip, else a ``<model>.normalizer.json`` beside it."""
-    from sb3_macd.training import normalizer_from_state, normalizer_path, read_normalizer
 
     state = read_extra(path, NORMALIZER)
     if state is not None:
@@ -149,7 +201,7 @@ def read_jsonl(path: str | pathlib.Path) -> list[dict[str, Any]]:
 
 def truncate_evaluations(run_dir: pathlib.Path, timesteps: int) -> None:
     """Drop the evaluation lines written after the checkpoint a resume starts from (they will be redone)."""
-    path = run_dir / "evaluations.jsonl"
+    path = RunDir(run_dir).evaluations_file
     if not path.is_file():
         return
     kept = [json.dumps(r) for r in read_jsonl(path) if r["timesteps"] <= timesteps]
@@ -160,7 +212,7 @@ class Segments:
     """``training.json``'s account of time: one entry per process that trained this run, updated as it goes."""
 
     def __init__(self, run_dir: pathlib.Path, start_timesteps: int, base_minutes: float) -> None:
-        self.path = run_dir / "training.json"
+        self.path = RunDir(run_dir).training_file
         self.record = json.loads(self.path.read_text()) if self.path.is_file() else {}
         self.record.setdefault("segments", [])
         self.segment = {"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "from_timesteps": int(start_timesteps),
@@ -232,11 +284,9 @@ def memory_estimate(config: dict[str, Any], obs_dim: int) -> dict[str, float]:
     ``N x N x heads`` for every hop and the CDN's ``N x N`` pairwise terms (about 12 such tensors each, with
     their gradients), and ``N x hidden`` features for about 30 layers.
     """
-    from sb3_macd.training import team_size
-
     algo, policy = config["algo_kwargs"], config["policy_kwargs"]
     try:
-        n = team_size(config)
+        n = scenario_class(config["env"]).team_size(config["env_kwargs"])
         n_steps, batch = int(algo.get("n_steps", 2048)), int(algo.get("batch_size", 64))
         heads, hops, hidden = int(policy.get("n_heads", 4)), int(policy.get("n_hops", 2)), int(policy.get("hidden_dim", 64))
     except (TypeError, ValueError):  # malformed values: building the model reports them by name

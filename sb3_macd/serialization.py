@@ -18,6 +18,8 @@ import re
 import zipfile
 from typing import Any
 
+import numpy as np
+
 
 def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
     if isinstance(path, io.BufferedIOBase):
@@ -147,3 +149,48 @@ def safe_custom_objects(
     if "clip_range_vf" in objects:
         objects["clip_range_vf"] = None
     return objects
+
+
+# -- the reward normaliser, as plain JSON ------------------------------------------------------
+
+
+def normalizer_path(model_path: str | os.PathLike) -> pathlib.Path:
+    """Where the reward normaliser's statistics of a saved model live: ``<model>.normalizer.json``."""
+    path = pathlib.Path(model_path)
+    return path.with_name(path.stem + ".normalizer.json")
+
+
+def normalizer_state(normalizer: Any) -> dict[str, Any]:
+    """The reward normaliser as plain JSON (no pickle): running return statistics and its settings."""
+    rms = normalizer.ret_rms
+    return {
+        "format": "sb3_macd.normalizer/1",
+        "ret_rms": {"mean": float(np.asarray(rms.mean)), "var": float(np.asarray(rms.var)), "count": float(rms.count)},
+        "gamma": float(normalizer.gamma),
+        "epsilon": float(normalizer.epsilon),
+        "clip_reward": float(normalizer.clip_reward),
+    }
+
+
+def normalizer_from_state(state: dict[str, Any], source: str = "normaliser") -> Any:
+    """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s dict; ``ValueError`` if malformed."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    try:
+        stats = state["ret_rms"]
+        rms = RunningMeanStd(shape=())
+        rms.mean, rms.var, rms.count = np.float64(stats["mean"]), np.float64(stats["var"]), float(stats["count"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{source} is not a normaliser written by train.py ({error})") from None
+    if not (np.isfinite(rms.mean) and np.isfinite(rms.var) and rms.var >= 0 and rms.count > 0):
+        raise ValueError(f"{source}: normaliser statistics out of range ({stats})")
+    return rms
+
+
+def read_normalizer(path: str | os.PathLike) -> Any:
+    """A ``RunningMeanStd`` of the return from a normaliser JSON file; ``ValueError`` if malformed."""
+    try:
+        state = json.loads(pathlib.Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path} is not a normaliser file written by train.py ({error})") from None
+    return normalizer_from_state(state, str(path))

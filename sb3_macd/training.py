@@ -28,16 +28,18 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
 
-from sb3_macd.envs import scenario_class
+from sb3_macd.envs import SCENARIOS, scenario_class
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import run_episodes
 from sb3_macd.ppo import MACDPPO
+from sb3_macd.runs import RunDir
 from sb3_macd.seeds import VALIDATION_SEED, check_selection_seed, check_training_seed
+from sb3_macd.serialization import normalizer_from_state
 
 CONFIG_DIR = pathlib.Path(__file__).parent / "configs"
 METHODS = {"macd": "cdn", "transfer": "range", "full": "full", "none": "none"}
 #: The team-size argument of each scenario (what --n-agents, --curriculum and cross-N loading change).
-TEAM_SIZE_KEY = {"navigation": "n_agents", "predator_prey": "n_predators"}
+TEAM_SIZE_KEY = {name: cls.team_key for name, cls in SCENARIOS.items()}
 DEFAULTS: dict[str, Any] = {
     "env": "navigation",
     "env_kwargs": {},
@@ -133,8 +135,7 @@ def _default_kwarg(env: str, key: str) -> Any:
 
 
 def team_size(config: dict[str, Any]) -> int:
-    key = TEAM_SIZE_KEY[config["env"]]
-    return int(config["env_kwargs"].get(key, _default_kwarg(config["env"], key)))
+    return scenario_class(config["env"]).team_size(config["env_kwargs"])
 
 
 def run_name(config: dict[str, Any]) -> str:
@@ -145,48 +146,6 @@ def run_name(config: dict[str, Any]) -> str:
     else:
         team = f"n{team_size(config)}"
     return f"{config['env']}_{team}_{config['method']}_s{config['seed']}"
-
-
-def normalizer_path(model_path: str | os.PathLike) -> pathlib.Path:
-    """Where the reward normaliser's statistics of a saved model live: ``<model>.normalizer.json``."""
-    path = pathlib.Path(model_path)
-    return path.with_name(path.stem + ".normalizer.json")
-
-
-def normalizer_state(normalizer: VecNormalize) -> dict[str, Any]:
-    """The reward normaliser as plain JSON (no pickle): running return statistics and its settings."""
-    rms = normalizer.ret_rms
-    return {
-        "format": "sb3_macd.normalizer/1",
-        "ret_rms": {"mean": float(np.asarray(rms.mean)), "var": float(np.asarray(rms.var)), "count": float(rms.count)},
-        "gamma": float(normalizer.gamma),
-        "epsilon": float(normalizer.epsilon),
-        "clip_reward": float(normalizer.clip_reward),
-    }
-
-
-def normalizer_from_state(state: dict[str, Any], source: str = "normaliser") -> Any:
-    """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s dict; ``ValueError`` if malformed."""
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-
-    try:
-        stats = state["ret_rms"]
-        rms = RunningMeanStd(shape=())
-        rms.mean, rms.var, rms.count = np.float64(stats["mean"]), np.float64(stats["var"]), float(stats["count"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{source} is not a normaliser written by train.py ({error})") from None
-    if not (np.isfinite(rms.mean) and np.isfinite(rms.var) and rms.var >= 0 and rms.count > 0):
-        raise ValueError(f"{source}: normaliser statistics out of range ({stats})")
-    return rms
-
-
-def read_normalizer(path: str | os.PathLike) -> Any:
-    """A ``RunningMeanStd`` of the return from a normaliser JSON file; ``ValueError`` if malformed."""
-    try:
-        state = json.loads(pathlib.Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise ValueError(f"{path} is not a normaliser file written by train.py ({error})") from None
-    return normalizer_from_state(state, str(path))
 
 
 def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
@@ -357,7 +316,7 @@ class TrainingMonitor(BaseCallback):
         self.last_eval = summary
         for key in ("success", "steps", "reward"):
             self.logger.record(f"eval/{key}", summary[key])
-        with open(self.run_dir / "evaluations.jsonl", "a") as f:
+        with open(RunDir(self.run_dir).evaluations_file, "a") as f:
             f.write(json.dumps(summary) + "\n")
         key = (summary["team_size"], summary["success"], -summary["steps"])
         if self.best is None or key >= tuple(self.best["key"]):
@@ -668,7 +627,7 @@ def finish_run(
     kwargs = model.scenario_config["env_kwargs"]
     result = run_episodes(model, config["env"], kwargs, config["eval_episodes"], seed=VALIDATION_SEED, name="model")
     summary = result.summary()
-    path = run_dir / "training.json"
+    path = RunDir(run_dir).training_file
     record = json.loads(path.read_text())
     record.update(
         team_size=int(kwargs.get(TEAM_SIZE_KEY[config["env"]], _default_kwarg(config["env"], TEAM_SIZE_KEY[config["env"]]))),

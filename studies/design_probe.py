@@ -16,6 +16,7 @@ against env-steps and against minutes, one line per cell.
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 import shutil
 import sys
@@ -34,7 +35,7 @@ PROBES = {
     "design_n6_v1": "navigation, curriculum 3 -> 6 (80% at N=3), from scratch, the set encoder's first version "
     "(attention over the entities alone); stopped after 15 of its 30 minutes",
     "design_n3": "navigation N=3, TRANSFER, from scratch, 6 minutes or 80% validation success (50 episodes every 50k steps)",
-    "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps)",
+    "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps, and at the end)",
 }
 THRESHOLD = {"design_n6_v1": 0.8, "design_n3": 0.8, "design_n15": 0.5}
 
@@ -54,6 +55,12 @@ def cell_rows(probe: str) -> list[dict]:
             continue
         config = yaml.safe_load(path.read_text())
         evals = read_jsonl(record)
+        training = RECORDS / probe / f"{path.stem}.training.json"
+        final = json.loads(training.read_text()) if training.is_file() else None
+        if final and final.get("final_evaluation") and final["timesteps"] > evals[-1]["timesteps"]:
+            # the run's final evaluation, when it ended between two scheduled ones (the time limit)
+            point = {k: final["final_evaluation"][k] for k in ("success", "steps", "reward")}
+            evals = [*evals, {**point, "timesteps": final["timesteps"], "wall_time_min": final["wall_time_min"]}]
         hit = next((e for e in evals if e["success"] >= THRESHOLD[probe]), None)
         best = max(evals, key=lambda e: (e["success"], -e["steps"]))
         last = evals[-1]
@@ -64,7 +71,7 @@ def cell_rows(probe: str) -> list[dict]:
                 "evals": evals,
                 "to_threshold": (hit["wall_time_min"], hit["timesteps"]) if hit else None,
                 "best": best,
-                "rate": last["timesteps"] / (60 * last["wall_time_min"]),
+                "rate": evals[-1]["timesteps"] / (60 * evals[-1]["wall_time_min"]),
                 "last": last,
             }
         )
@@ -113,8 +120,8 @@ def section(probe: str, rows: list[dict]) -> list[str]:
         hit = f"{r['to_threshold'][0]:.1f} | {r['to_threshold'][1]:,}" if r["to_threshold"] else "- | -"
         best = f"{100 * r['best']['success']:.0f}% / {r['best']['steps']:.1f} at {r['best']['wall_time_min']:.1f} min"
         top = max(r["evals"], key=lambda e: e["reward"])
-        rewards = f"{r['last']['reward']:.3f} | {top['reward']:.3f} at {top['wall_time_min']:.1f} min"
-        ran = f"{r['last']['timesteps']:,} steps, {r['last']['wall_time_min']:.1f} min"
+        rewards = f"{r['evals'][-1]['reward']:.3f} | {top['reward']:.3f} at {top['wall_time_min']:.1f} min"
+        ran = f"{r['evals'][-1]['timesteps']:,} steps, {r['evals'][-1]['wall_time_min']:.1f} min"
         lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {rewards} | {r['rate']:,.0f} | {ran} |")
     lines += ["", "Reward: the validation episodes' mean per-step reward (minus the mean matched agent-landmark distance)."]
     return lines
@@ -139,6 +146,8 @@ def main() -> None:
             for run in sorted((ROOT / "runs" / probe).glob("*/evaluations.jsonl")):  # design_n6_v1: kept already
                 (RECORDS / probe).mkdir(parents=True, exist_ok=True)
                 shutil.copy(run, RECORDS / probe / f"{run.parent.name}.evaluations.jsonl")
+                if (run.parent / "training.json").is_file():
+                    shutil.copy(run.parent / "training.json", RECORDS / probe / f"{run.parent.name}.training.json")
         rows = cell_rows(probe)
         if not rows:
             continue

@@ -117,6 +117,8 @@ class Scenario:
 
     name: ClassVar[str] = ""
     agent_prefix: ClassVar[str] = "agent"
+    #: the constructor argument that sets the learning team's size (what --n-agents, --curriculum and cross-N change)
+    team_key: ClassVar[str] = "n_agents"
     #: the slot counts of the first design (4 agents, 4 landmarks, ...), which its saved models were trained with
     legacy_slots: ClassVar[dict[str, int]] = {}
 
@@ -148,6 +150,11 @@ class Scenario:
         self.rngs: list[np.random.Generator] = []
         self._geometry: dict[tuple[int, int, int, int], tuple] = {}
         self.seed(seed)
+
+    @classmethod
+    def team_size(cls, env_kwargs: dict[str, Any]) -> int:
+        """The learning team's size that ``env_kwargs`` make (the default where they do not say)."""
+        return int(env_kwargs.get(cls.team_key, cls.default(cls.team_key)))
 
     @classmethod
     def default(cls, key: str) -> Any:

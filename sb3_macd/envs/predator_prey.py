@@ -34,6 +34,7 @@ class PredatorPrey(Scenario):
 
     name = "predator_prey"
     agent_prefix = "predator"
+    team_key = "n_predators"
     legacy_slots = {"k_predators": 3, "k_preys": 2, "k_obstacles": 2}
 
     def __init__(
