@@ -20,10 +20,36 @@ def machine() -> str:
 
 
 def benchmark_parser(doc: str | None) -> argparse.ArgumentParser:
-    """The command line every benchmark shares: its docstring as help, and ``--no-write`` to print only."""
+    """The command line every benchmark shares: its docstring as help, ``--no-write`` to print only, and
+    ``--check`` to regenerate the section and fail if RESULTS.md says anything else."""
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--no-write", action="store_true", help="print the section, leave RESULTS.md as it is")
+    parser.add_argument("--check", action="store_true", help="exit 1 if RESULTS.md's section differs from this run's")
     return parser
+
+
+def section_text(name: str) -> str | None:
+    """The body of section ``name`` as RESULTS.md has it, or None."""
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+    text = RESULTS.read_text() if RESULTS.exists() else ""
+    if start not in text or end not in text:
+        return None
+    return text.split(start, 1)[1].split(end, 1)[0].strip()
+
+
+def check_section(name: str, body: str) -> None:
+    """Exit 1, naming the first differing line, unless RESULTS.md's section ``name`` is ``body``."""
+    stored = section_text(name)
+    if stored == body.strip():
+        print(f"RESULTS.md section {name!r} is what its script writes")
+        return
+    if stored is None:
+        raise SystemExit(f"RESULTS.md has no section {name!r}: run its script to write it")
+    for i, (a, b) in enumerate(zip(stored.splitlines(), body.strip().splitlines())):
+        if a != b:
+            raise SystemExit(f"RESULTS.md section {name!r} is stale at line {i + 1}:\n  stored: {a}\n  now:    {b}")
+    counts = f"{len(stored.splitlines())} lines stored, {len(body.strip().splitlines())} now"
+    raise SystemExit(f"RESULTS.md section {name!r} is stale: {counts}")
 
 
 def update_section(name: str, body: str) -> None:

@@ -15,7 +15,6 @@ against env-steps and against minutes, one line per cell.
 
 from __future__ import annotations
 
-import argparse
 import json
 import pathlib
 import shutil
@@ -25,7 +24,7 @@ import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from results_md import machine, update_section  # noqa: E402
+from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 
@@ -73,6 +72,7 @@ def cell_rows(probe: str) -> list[dict]:
                 "best": best,
                 "rate": evals[-1]["timesteps"] / (60 * evals[-1]["wall_time_min"]),
                 "last": last,
+                "machine": final["machine"] if final and "machine" in final else "machine not recorded",
             }
         )
     return rows
@@ -109,8 +109,9 @@ def plot(probe: str, rows: list[dict]) -> pathlib.Path:
 
 def section(probe: str, rows: list[dict]) -> list[str]:
     threshold = int(100 * THRESHOLD[probe])
+    machines = "; ".join(sorted({r["machine"] for r in rows}))
     lines = [
-        f"**{probe}**: {PROBES[probe]}; seed 0; two cells side by side ({machine()}). Curves: `studies/records/{probe}.png`.",
+        f"**{probe}**: {PROBES[probe]}; seed 0; two cells side by side ({machines}). Curves: `studies/records/{probe}.png`.",
         "",
         f"| cell | what | minutes to {threshold}% | steps to {threshold}% | best success / steps | last reward "
         "| best reward | env-steps/s | ran |",
@@ -128,9 +129,8 @@ def section(probe: str, rows: list[dict]) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--collect", action="store_true", help="copy runs/<probe>/<cell>/evaluations.jsonl to the records")
-    parser.add_argument("--no-write", action="store_true", help="print the section, leave RESULTS.md as it is")
     args = parser.parse_args()
     lines = [
         "## What held navigation back at N >= 15: the current design's changes, probed (`studies/design_probe.py`)",
@@ -151,8 +151,12 @@ def main() -> None:
         rows = cell_rows(probe)
         if not rows:
             continue
-        plot(probe, rows)
+        if not args.check:
+            plot(probe, rows)
         lines += section(probe, rows) + [""]
+    if args.check:
+        check_section("design_probe", "\n".join(lines))
+        return
     print("\n".join(lines))
     if not args.no_write:
         update_section("design_probe", "\n".join(lines))
