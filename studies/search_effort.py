@@ -1,0 +1,94 @@
+"""The search effort each method got: trials and env-step budgets per study, read from the specs themselves.
+
+    python studies/search_effort.py [--no-write | --check]
+
+For every sweep spec (``sb3_macd/sweeps``, ``studies/sweeps``) and every probe folder of configs (``studies/<probe>/``),
+the number of trained cells per method and their summed step budgets. A study that gave one method more trials or
+budget than the other says so here (benchmarks/RESULTS.md, "search_effort"); the fairness rules ask for equal
+effort, or one recipe picked for both on their joint validation score.
+"""
+
+from __future__ import annotations
+
+import collections
+import pathlib
+import sys
+import tempfile
+
+import yaml
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_md import benchmark_parser, check_section, update_section  # noqa: E402
+
+from sb3_macd.experiments import load_sweep  # noqa: E402
+
+PROBE_FOLDERS = ("design_n6_v1", "design_n3", "design_n15")
+
+
+def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
+    with tempfile.TemporaryDirectory() as root:
+        _, cells = load_sweep(path, root=root)
+    effort: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
+    for cell in cells:
+        effort[cell.method][0] += 1
+        effort[cell.method][1] += int(cell.config["total_timesteps"])
+    return {m: (n, steps) for m, (n, steps) in effort.items()}
+
+
+def probe_effort(folder: pathlib.Path) -> dict[str, tuple[int, float]]:
+    effort: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0])
+    for path in sorted(folder.glob("*.yaml")):
+        config = yaml.safe_load(path.read_text())
+        effort[config["method"]][0] += 1
+        effort[config["method"]][1] += float(config.get("max_minutes") or 0)
+    return {m: (int(n), minutes) for m, (n, minutes) in effort.items()}
+
+
+def main() -> None:
+    args = benchmark_parser(__doc__).parse_args()
+    lines = [
+        "## Search effort per method (`studies/search_effort.py`)",
+        "",
+        "Cells each method was trained in, per study, and their summed step budgets (sweeps) or time limits (probes);",
+        "read from the specs, not from the runs. `-`: the method had no cell.",
+        "",
+        "| study | MACD-RL cells | MACD-RL budget | TRANSFER cells | TRANSFER budget | none cells | the same for both |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    specs = sorted((ROOT / "sb3_macd" / "sweeps").glob("*.yaml")) + sorted((ROOT / "studies" / "sweeps").glob("*.yaml"))
+    for path in specs:
+        if "space" in yaml.safe_load(path.read_text()):
+            continue  # a --tune spec: its trials are a command-line count, the same for every method
+        effort = sweep_effort(path)
+        lines.append(row(str(path.relative_to(ROOT)), effort, lambda steps: f"{steps:,} steps"))
+    for name in PROBE_FOLDERS:
+        folder = ROOT / "studies" / name
+        if folder.is_dir():
+            lines.append(row(f"studies/{name}/", probe_effort(folder), lambda minutes: f"{minutes:.0f} min"))
+    body = "\n".join(lines)
+    if args.check:
+        check_section("search_effort", body)
+        return
+    print(body)
+    if not args.no_write:
+        update_section("search_effort", body)
+
+
+def row(study: str, effort: dict[str, tuple[int, float]], unit) -> str:
+    def cells(method: str) -> tuple[str, str]:
+        if method not in effort:
+            return "-", "-"
+        n, budget = effort[method]
+        return str(n), unit(budget)
+
+    macd, transfer, none = cells("macd"), cells("transfer"), cells("none")
+    if ("macd" in effort) != ("transfer" in effort):
+        equal = "one method (an ablation or a filter study)"
+    else:
+        equal = "yes" if effort.get("macd") == effort.get("transfer") else "no"
+    return f"| `{study}` | {macd[0]} | {macd[1]} | {transfer[0]} | {transfer[1]} | {none[0]} | {equal} |"
+
+
+if __name__ == "__main__":
+    main()
