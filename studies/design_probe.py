@@ -125,7 +125,29 @@ def section(probe: str, rows: list[dict]) -> list[str]:
         ran = f"{r['evals'][-1]['timesteps']:,} steps, {r['evals'][-1]['wall_time_min']:.1f} min"
         lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {rewards} | {r['rate']:,.0f} | {ran} |")
     lines += ["", "Reward: the validation episodes' mean per-step reward (minus the mean matched agent-landmark distance)."]
+    lines += [""] + side_by_side(rows)
     return lines
+
+
+def side_by_side(rows: list[dict]) -> list[str]:
+    """Each cell at the same env-steps (the largest evaluation every cell has) and at the same minutes (its last
+    evaluation within the shortest cell's time, 2% slack): validation success and reward."""
+    common = set.intersection(*({e["timesteps"] for e in r["evals"]} for r in rows))
+    steps = max(common) if common else min(max(e["timesteps"] for e in r["evals"]) for r in rows)
+    minutes = min(r["evals"][-1]["wall_time_min"] for r in rows) * 1.02  # time limits end within a few seconds
+    out = [f"At the same env-steps ({steps:,}) and the same minutes ({minutes:.1f}), success / reward:", ""]
+    out += ["| cell | at the same steps | at the same minutes |", "|---|---|---|"]
+    for r in rows:
+        at_steps = [e for e in r["evals"] if e["timesteps"] <= steps]
+        at_minutes = [e for e in r["evals"] if e["wall_time_min"] <= minutes]
+        cells = [
+            f"{100 * e['success']:.0f}% / {e['reward']:.3f} ({e['timesteps']:,} steps, {e['wall_time_min']:.1f} min)"
+            if (e := max(found, key=lambda x: x["timesteps"], default=None))
+            else "no evaluation yet"
+            for found in (at_steps, at_minutes)
+        ]
+        out.append(f"| {r['cell']} | {cells[0]} | {cells[1]} |")
+    return out
 
 
 def main() -> None:
