@@ -96,6 +96,11 @@ def plot(probe: str, rows: list[dict]) -> pathlib.Path:
         axes[1, 1].plot(minutes, reward, marker=".", color=line.get_color())
     for ax in axes[1]:
         ax.set_xlabel("env-steps" if ax is axes[1, 0] else "minutes (wall-clock, one thread)")
+    lowest = min(e["reward"] for row in rows for e in row["evals"])
+    if lowest < -1.0:  # an early outlier would flatten every curve: cut the axis and say so
+        axes[1, 0].set_ylim(bottom=-1.0)
+        axes[1, 0].text(0.98, 0.04, f"axis cut at -1.0 (lowest point {lowest:.2f})", transform=axes[1, 0].transAxes,
+                        ha="right", fontsize=7)  # fmt: skip
     axes[0, 0].set_ylabel("validation success")
     axes[1, 0].set_ylabel("validation reward per step")
     axes[0, 0].legend(fontsize=7, loc="upper left")
