@@ -66,6 +66,9 @@ class MACDPPO(PPO):
     :param store_edge_noise: keep the Gumbel noise of the rollout's edges and reuse it in the update, so that
         PPO's ratio compares the actions under the edges they were taken with (:class:`EdgeNoiseRolloutBuffer`).
         False resamples the edges in every pass, as before; kept for that ablation.
+    :param agent_objective: with per-agent ratios, the clipped objectives of a sample's agents are averaged
+        (``"mean"``, MAPPO's) or added up (``"sum"``: the policy term then weighs as much against the value and
+        entropy terms of the shared network as the joint ratio's does, whatever N)
     :param tau_final: if set, the Gumbel temperature anneals linearly from the policy's ``tau`` to this over
         the training run (a hard straight-through sample keeps with ``sigmoid(f)`` at every temperature, so
         this changes the filter's gradient only)
@@ -88,6 +91,7 @@ class MACDPPO(PPO):
         tau_final: float | None = None,
         cost_through_kl: bool = False,
         store_edge_noise: bool = True,
+        agent_objective: str = "mean",
         **kwargs: Any,
     ) -> None:
         if ratio_mode is not None and ratio_mode not in RATIO_MODES:
@@ -113,6 +117,9 @@ class MACDPPO(PPO):
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
         self.store_edge_noise = bool(store_edge_noise)
+        if agent_objective not in ("mean", "sum"):
+            raise ValueError(f"agent_objective must be 'mean' or 'sum', got {agent_objective!r}")
+        self.agent_objective = agent_objective
         #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
         self._tau_initial: float | None = None
@@ -305,7 +312,10 @@ class MACDPPO(PPO):
                     log_ratio = evaluated.agent_log_prob.sum(-1) - data.old_log_prob[idx]  # (B,)
                     adv = advantages
                 ratio = th.exp(log_ratio)
-                policy_loss = -th.min(adv * ratio, adv * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+                clipped = th.min(adv * ratio, adv * th.clamp(ratio, 1 - clip_range, 1 + clip_range))
+                if clipped.dim() == 2 and self.agent_objective == "sum":
+                    clipped = clipped.sum(-1)  # per sample, the agents' terms add up, as the joint ratio's gradient does
+                policy_loss = -clipped.mean()
                 logs["pg"].append(policy_loss.item())
                 logs["clip"].append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
 

@@ -179,3 +179,16 @@ def test_a_pair_must_share_one_recipe_and_budget():
     # The shipped N=6 pair of the first design: its third stage ran 4 epochs for MACD-RL and 10 for TRANSFER.
     shipped = {m: yaml.safe_load(open(f"models/navigation_n6_{m}.yaml")) for m in ("macd", "transfer")}
     assert recipe_differences(*shipped.values()) == ["algo_kwargs.n_epochs: 4 != 10"]
+
+
+def test_the_agents_objectives_can_be_summed():
+    env = make_vec_env("navigation", 4, seed=0, n_agents=3)
+    kwargs = dict(n_steps=16, batch_size=64, n_epochs=1, seed=0, policy_kwargs=dict(comm="range", hidden_dim=16))
+    losses = {}
+    for reduction in ("mean", "sum"):
+        model = MACDPPO("MACDPolicy", env, agent_objective=reduction, **kwargs)
+        model.learn(64)
+        losses[reduction] = model.logger.name_to_value["train/policy_gradient_loss"]
+    assert losses["sum"] == pytest.approx(3 * losses["mean"], rel=0.2)  # 3 agents: the same terms, added up
+    with pytest.raises(ValueError, match="agent_objective"):
+        MACDPPO("MACDPolicy", env, agent_objective="max")
