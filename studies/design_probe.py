@@ -33,16 +33,20 @@ RECORDS = ROOT / "studies" / "records"
 PROBES = {
     "design_n6_v1": "navigation, curriculum 3 -> 6 (80% at N=3), from scratch, the set encoder's first version "
     "(attention over the entities alone); stopped after 15 of its 30 minutes",
+    "design_n6": "navigation N=6 from scratch, curriculum 3 -> 6 (80% at N=3), the package's configs, 30 minutes or "
+    "95% validation success at N=6 (50 episodes every 100k steps); the target: 95% within 30 minutes",
     "design_n3": "navigation N=3, TRANSFER, from scratch, 6 minutes or 80% validation success (50 episodes every 50k steps)",
     "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps, and at the end)",
 }
-THRESHOLD = {"design_n6_v1": 0.8, "design_n3": 0.8, "design_n15": 0.5}
+THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5}
 
 
 def describe(config: dict) -> str:
     policy, env = config.get("policy_kwargs", {}), config.get("env_kwargs", {})
     seen = "4 slots, flat" if env.get("k_landmarks") == 4 else "every entity in range, set encoder"
     credit = "agent values" if policy.get("critic", "agent") == "agent" else "team value"
+    if config.get("algo_kwargs", {}).get("agent_objective") == "sum":
+        credit += ", agents' objectives summed"
     return f"{config['method']}: {seen}; {credit}"
 
 
@@ -60,7 +64,8 @@ def cell_rows(probe: str) -> list[dict]:
             # the run's final evaluation, when it ended between two scheduled ones (the time limit)
             point = {k: final["final_evaluation"][k] for k in ("success", "steps", "reward")}
             evals = [*evals, {**point, "timesteps": final["timesteps"], "wall_time_min": final["wall_time_min"]}]
-        hit = next((e for e in evals if e["success"] >= THRESHOLD[probe]), None)
+        size = int(config["env_kwargs"]["n_agents"])  # a curriculum's threshold counts at the final team size only
+        hit = next((e for e in evals if e["success"] >= THRESHOLD[probe] and e.get("team_size", size) == size), None)
         best = max(evals, key=lambda e: (e["success"], -e["steps"]))
         last = evals[-1]
         rows.append(

@@ -23,7 +23,7 @@ from results_md import benchmark_parser, check_section, update_section  # noqa: 
 
 from sb3_macd.experiments import load_sweep  # noqa: E402
 
-PROBE_FOLDERS = ("design_n6_v1", "design_n3", "design_n15")
+PROBE_FOLDERS = ("design_n6_v1", "design_n6", "design_n3", "design_n15")
 
 
 def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
