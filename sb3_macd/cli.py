@@ -536,7 +536,5 @@ def sweep_evaluation(args: argparse.Namespace) -> int:
 
 def make_team_size(env_name: str, env_kwargs: dict[str, Any]) -> int:
     from sb3_macd.envs import scenario_class
-    from sb3_macd.training import TEAM_SIZE_KEY
 
-    key = TEAM_SIZE_KEY[env_name]
-    return int(env_kwargs.get(key, scenario_class(env_name).default(key)))
+    return scenario_class(env_name).team_size(env_kwargs)

@@ -140,9 +140,7 @@ class MACDPPO(PPO):
             ratio_mode = "agent" if critic == "agent" else "joint"
         if critic == "agent" and ratio_mode != "agent":
             raise ValueError("with per-agent values (critic='agent') each agent's ratio is clipped: ratio_mode='agent'")
-        self.ratio_mode = ratio_mode
-        if _is_macd_policy(policy) and isinstance(getattr(env, "observation_space", None), spaces.Dict):
-            kwargs.setdefault("rollout_buffer_class", AgentRolloutBuffer if critic == "agent" else EdgeNoiseRolloutBuffer)
+        self.ratio_mode = ratio_mode  # the rollout buffer follows the critic (_setup_model)
         super().__init__(policy, env, policy_kwargs=policy_kwargs, **kwargs)
 
     def _setup_model(self) -> None:

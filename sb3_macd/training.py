@@ -630,7 +630,7 @@ def finish_run(
     path = RunDir(run_dir).training_file
     record = json.loads(path.read_text())
     record.update(
-        team_size=int(kwargs.get(TEAM_SIZE_KEY[config["env"]], _default_kwarg(config["env"], TEAM_SIZE_KEY[config["env"]]))),
+        team_size=scenario_class(config["env"]).team_size(kwargs),
         curriculum_incomplete=bool(incomplete),
         stopped_by=stopped_by,  # "max_minutes", "stop_success" or None (the timesteps ran out)
         curriculum_threshold=config["curriculum_threshold"],

@@ -183,12 +183,15 @@ def test_a_pair_must_share_one_recipe_and_budget():
 
 def test_the_agents_objectives_can_be_summed():
     env = make_vec_env("navigation", 4, seed=0, n_agents=3)
-    kwargs = dict(n_steps=16, batch_size=64, n_epochs=1, seed=0, policy_kwargs=dict(comm="range", hidden_dim=16))
+    # One minibatch of one rollout, raw advantages: the logged loss is then -mean(A) per agent, summed or averaged.
+    kwargs = dict(n_steps=16, batch_size=64, n_epochs=1, seed=0, normalize_advantage=False,
+                  policy_kwargs=dict(comm="range", hidden_dim=16))  # fmt: skip
     losses = {}
     for reduction in ("mean", "sum"):
         model = MACDPPO("MACDPolicy", env, agent_objective=reduction, **kwargs)
         model.learn(64)
         losses[reduction] = model.logger.name_to_value["train/policy_gradient_loss"]
-    assert losses["sum"] == pytest.approx(3 * losses["mean"], rel=0.2)  # 3 agents: the same terms, added up
+    assert abs(losses["mean"]) > 1e-3  # a real loss, not rounding noise around 0
+    assert losses["sum"] == pytest.approx(3 * losses["mean"], rel=1e-4)  # 3 agents: the same terms, added up
     with pytest.raises(ValueError, match="agent_objective"):
         MACDPPO("MACDPolicy", env, agent_objective="max")
