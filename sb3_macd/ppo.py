@@ -14,6 +14,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
 from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer
 from sb3_macd.nn.cdn import in_range_candidates
@@ -231,12 +232,18 @@ class MACDPPO(PPO):
                 return False
             self._update_info_buffer(infos, dones)
             n_steps += 1
-            agent_rewards = per_agent_rewards(rewards, infos, values.shape[-1])
-            for idx in np.flatnonzero(dones):
-                if infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
-                    terminal_obs = policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
-                        agent_rewards[idx] += self.gamma * policy.predict_agent_values(terminal_obs)[0].cpu().numpy()
+            agent_rewards = per_agent_rewards(rewards, infos, values.shape[-1], reward_scale(env))
+            # Bootstrap the time-limit truncations (as SB3 does), one batched value call for all of them.
+            cut = [
+                i
+                for i in np.flatnonzero(dones)
+                if infos[i].get("terminal_observation") is not None and infos[i].get("TimeLimit.truncated", False)
+            ]
+            if cut:
+                terminal = {key: np.stack([infos[i]["terminal_observation"][key] for i in cut]) for key in new_obs}
+                with th.no_grad():
+                    terminal_values = policy.predict_agent_values(obs_as_tensor(terminal, self.device)).cpu().numpy()
+                agent_rewards[cut] += self.gamma * terminal_values
             rollout_buffer.add_agents(self._last_obs, actions_np, agent_rewards, self._last_episode_starts, values, log_probs)
             self._last_obs = new_obs
             self._last_episode_starts = dones
@@ -489,9 +496,10 @@ class MACDPPO(PPO):
         return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
 
 
-def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_agents: int) -> np.ndarray:
+def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_agents: int, scale: float = 1.0) -> np.ndarray:
     """Each agent's reward of a step, ``(n_envs, N)``: the reward the wrappers passed on (the team's) plus the
-    agent's own deviation from the team mean (``info["agent_reward"]``). With shared rewards that is the team's
+    agent's own deviation from the team mean (``info["agent_reward"]``), times ``scale``, the factor a reward
+    normaliser applied to the team's reward (:func:`reward_scale`). With shared rewards that is the team's
     reward for everyone; a team-level bonus a wrapper added reaches every agent. Envs with no ``agent_reward``
     give every agent the team's reward."""
     out = np.repeat(np.asarray(team_rewards, dtype=np.float32)[:, None], n_agents, axis=1)
@@ -499,8 +507,18 @@ def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_a
         own = info.get("agent_reward")
         if own is not None:
             own = np.asarray(own, dtype=np.float32)
-            out[idx] += own - own.mean()
+            out[idx] += scale * (own - own.mean())
     return out
+
+
+def reward_scale(env: Any) -> float:
+    """The factor SB3's ``VecNormalize`` (the outermost one normalising rewards) multiplies rewards by at this
+    step, ``1 / sqrt(return variance + epsilon)``; 1 without one. Its clipping is not applied to the deviations."""
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, VecNormalize) and env.norm_reward:
+            return float(1.0 / np.sqrt(env.ret_rms.var + env.epsilon))
+        env = env.venv
+    return 1.0
 
 
 def env_obs_layout(env: Any) -> dict[str, Any] | None:
@@ -514,8 +532,6 @@ def env_obs_layout(env: Any) -> dict[str, Any] | None:
 
 def check_normalisation(env: Any) -> None:
     """Refuse a ``VecNormalize`` that normalises the communication matrix: it must stay 0/1."""
-    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
-
     while isinstance(env, VecEnvWrapper):
         if isinstance(env, VecNormalize) and env.norm_obs and "comm" in (env.norm_obs_keys or []):
             raise ValueError(

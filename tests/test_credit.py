@@ -5,6 +5,7 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.buffers import AgentRolloutBuffer
@@ -66,6 +67,27 @@ def test_entity_encoder_is_a_set_function_independent_of_the_slot_count():
     )
 
 
+def test_entity_encoder_buckets_change_the_cost_not_the_result(monkeypatch):
+    import sb3_macd.nn.entities as entities
+
+    scenario = make_scenario("navigation", n_envs=64, seed=0, n_agents=15)
+    obs = th.as_tensor(scenario.reset(), dtype=th.float32)  # 960 agents, crowded and sparse ones mixed
+    th.manual_seed(0)
+    encoder = EntitySetEncoder(scenario.obs_layout.to_json(), 16)
+    results = []
+    for buckets in (1, 3):
+        monkeypatch.setattr(entities, "BUCKETS", buckets)
+        monkeypatch.setattr(entities, "BUCKET_ROWS", 64)
+        encoder.zero_grad()
+        out = encoder(obs)
+        out.pow(2).sum().backward()
+        results.append((out.detach(), [p.grad.clone() for p in encoder.parameters()]))
+    (one, grads_one), (bucketed, grads_bucketed) = results
+    th.testing.assert_close(bucketed, one)
+    for a, b in zip(grads_bucketed, grads_one):
+        th.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
 def test_matched_rewards_average_to_the_shared_team_reward():
     shared = make_scenario("navigation", n_envs=4, seed=1, n_agents=5)
     matched = make_scenario("navigation", n_envs=4, seed=1, n_agents=5, reward="matched")
@@ -80,6 +102,54 @@ def test_per_agent_rewards_keep_the_wrappers_team_reward_and_each_agents_deviati
     infos = [{"agent_reward": np.array([-1.0, -3.0])}, {}]
     out = per_agent_rewards(np.array([-2.0 + 5.0, 7.0]), infos, 2)  # env 0: a bonus of +5 added by a wrapper
     np.testing.assert_allclose(out, [[4.0, 2.0], [7.0, 7.0]])
+
+
+def test_per_agent_rewards_are_normalised_like_the_team_reward():
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from sb3_macd.ppo import reward_scale
+
+    env = VecNormalize(VecMonitor(make_vec_env("navigation", 4, seed=0, n_agents=3, reward="matched")), norm_obs=False)
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        team, _, infos = env.step(rng.integers(0, 5, (4, 3)))[1:]
+        agents = per_agent_rewards(team, infos, 3, reward_scale(env))
+        raw = np.stack([info["agent_reward"] for info in infos])
+        scale = 1.0 / np.sqrt(env.ret_rms.var + env.epsilon)
+        assert scale != pytest.approx(1.0, abs=0.05), "the normaliser must be scaling for this test to mean anything"
+        np.testing.assert_allclose(agents.mean(1), team, rtol=1e-5, atol=1e-6)  # the team's, as SB3 sees it
+        np.testing.assert_allclose(
+            agents - agents.mean(1, keepdims=True), scale * (raw - raw.mean(1, keepdims=True)), rtol=1e-4, atol=1e-6
+        )
+    assert reward_scale(make_vec_env("navigation", 2, seed=0, n_agents=3)) == 1.0
+
+
+def test_time_limit_truncations_bootstrap_each_agent_from_its_terminal_value():
+    env = make_vec_env("navigation", 3, seed=0, n_agents=3, max_steps=4, reward="matched")
+    # TRANSFER's edges are fixed by range; MACD-RL samples its edges, so its values differ call to call.
+    model = MACDPPO("MACDPolicy", env, n_steps=6, batch_size=18, seed=0, policy_kwargs={"hidden_dim": 16, "comm": "range"})
+    seen = []  # every step's env rewards and infos, recorded by the callback
+
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            seen.append((self.locals["rewards"].copy(), self.locals["infos"]))
+            return True
+
+    _, callback = model._setup_learn(6, Record())  # SB3's own preparation of a rollout (buffers, first obs)
+    model.collect_rollouts(env, callback, model.rollout_buffer, 6)
+    buffer, gamma, policy = model.rollout_buffer, model.gamma, model.policy
+    truncated = 0
+    for step, (rewards, infos) in enumerate(seen):
+        expected = per_agent_rewards(rewards, infos, 3)
+        for b, info in enumerate(infos):
+            if info.get("TimeLimit.truncated"):
+                obs = {k: th.as_tensor(v[None]) for k, v in info["terminal_observation"].items()}
+                with th.no_grad():
+                    expected[b] += gamma * policy.predict_agent_values(obs)[0].numpy()  # one env alone
+                truncated += 1
+        np.testing.assert_allclose(buffer.agent_rewards[step], expected, rtol=1e-5, atol=1e-6)
+    assert truncated == 3, "every env hits the time limit once in 6 steps of 4"
 
 
 def test_agent_gae_equals_sb3s_gae_run_on_each_agent_alone():

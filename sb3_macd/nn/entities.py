@@ -15,6 +15,10 @@ from torch import nn
 
 from sb3_macd.nn.layers import mlp
 
+#: row buckets per kind (EntitySetEncoder.summarise), each of at least BUCKET_ROWS rows (fewer: one piece)
+BUCKETS = 8
+BUCKET_ROWS = 256
+
 
 class EntitySetEncoder(nn.Module):
     """``(B, N, D)`` observations laid out as ``layout`` says -> per-agent features ``(B, N, hidden_dim)``.
@@ -80,18 +84,41 @@ class EntitySetEncoder(nn.Module):
         own, kinds = self.split(obs)
         me = self.own(own)  # (B, N, H)
         parts = [me]
-        scale = 1.0 / math.sqrt(self.entity_dim)
         for (features, flags), entity, query in zip(kinds, self.entity, self.query):
-            if features.shape[-2] == 0:
-                parts.append(me.new_zeros(*me.shape[:-1], self.n_heads * self.entity_dim))
-                continue
-            values = entity(features)  # (B, N, k, E)
-            queries = query(me).unflatten(-1, (self.n_heads, self.entity_dim))  # (B, N, heads, E)
-            scores = (queries @ values.transpose(-1, -2)) * scale  # (B, N, heads, k)
-            scores = scores.masked_fill((flags <= 0).unsqueeze(-2), -th.inf)
-            weights = th.softmax(scores, dim=-1).nan_to_num(0.0)  # an agent that sees none of this kind: zeros
-            parts.append((weights @ values).flatten(-2))  # (B, N, heads * E)
+            rows = me.shape[:-1]
+            summary = self.summarise(me.flatten(0, -2), features.flatten(0, -3), flags.flatten(0, -2), entity, query)
+            parts.append(summary.view(*rows, -1))
         return self.out(th.cat(parts, dim=-1))
+
+    def summarise(
+        self, me: th.Tensor, features: th.Tensor, flags: th.Tensor, entity: nn.Module, query: nn.Module
+    ) -> th.Tensor:
+        """One kind's summary ``(R, heads * E)`` of ``R`` agents' slots ``(R, k, width)``, computed in buckets.
+
+        Rows are sorted by their last visible slot and cut into ``BUCKETS`` groups, each cut at its own last
+        visible slot: an agent sees far fewer entities than the most crowded agent of the batch, and the padding
+        cost as much as the entities (the same result, summed in another order)."""
+        if BUCKETS < 2 or me.shape[0] < BUCKETS * BUCKET_ROWS or flags.shape[-1] == 0:
+            return self.attend(me, features, flags, entity, query)
+        last = ((flags > 0) * th.arange(1, flags.shape[-1] + 1, device=flags.device, dtype=flags.dtype)).amax(-1)
+        last, order = th.sort(last)
+        bounds = [0] + [int(i * len(order) / BUCKETS) for i in range(1, BUCKETS)] + [len(order)]
+        out = []
+        for start, end in zip(bounds[:-1], bounds[1:]):
+            rows, used = order[start:end], int(last[end - 1])
+            out.append(self.attend(me[rows], features[rows, :used], flags[rows, :used], entity, query))
+        return th.cat(out).index_select(0, th.argsort(order))
+
+    def attend(self, me: th.Tensor, features: th.Tensor, flags: th.Tensor, entity: nn.Module, query: nn.Module) -> th.Tensor:
+        """``n_heads`` queries from ``me`` ``(R, H)`` over the visible slots of ``features`` ``(R, k, width)``."""
+        if features.shape[-2] == 0:
+            return me.new_zeros(me.shape[0], self.n_heads * self.entity_dim)
+        values = entity(features)  # (R, k, E)
+        queries = query(me).unflatten(-1, (self.n_heads, self.entity_dim))  # (R, heads, E)
+        scores = (queries @ values.transpose(-1, -2)) * (1.0 / math.sqrt(self.entity_dim))  # (R, heads, k)
+        scores = scores.masked_fill((flags <= 0).unsqueeze(-2), -th.inf)
+        weights = th.softmax(scores, dim=-1).nan_to_num(0.0)  # an agent that sees none of this kind: zeros
+        return (weights @ values).flatten(-2)  # (R, heads * E)
 
 
 def masked_reconstruction_loss(recon: th.Tensor, obs: th.Tensor, layout: dict[str, Any]) -> th.Tensor:
