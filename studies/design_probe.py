@@ -37,8 +37,10 @@ PROBES = {
     "95% validation success at N=6 (50 episodes every 100k steps); the target: 95% within 30 minutes",
     "design_n3": "navigation N=3, TRANSFER, from scratch, 6 minutes or 80% validation success (50 episodes every 50k steps)",
     "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps, and at the end)",
+    "design_n15_warm": "navigation N=15 warm-started from the current design's N=6 models (models/wip/current_n6), the "
+    "package's second-stage config at N=15, 20 minutes (50 validation episodes every 50k steps, and at the end)",
 }
-THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5}
+THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5}
 
 
 def describe(config: dict) -> str:
@@ -47,7 +49,10 @@ def describe(config: dict) -> str:
     credit = "agent values" if policy.get("critic", "agent") == "agent" else "team value"
     if config.get("algo_kwargs", {}).get("agent_objective") == "sum":
         credit += ", agents' objectives summed"
-    return f"{config['method']}: {seen}; {credit}"
+    if env.get("reward") == "matched":
+        credit += ", each agent's own matched distance as reward"
+    epochs = config.get("algo_kwargs", {}).get("n_epochs", 4)
+    return f"{config['method']}: {seen}; {credit}" + (f"; {epochs} epochs" if epochs != 4 else "")
 
 
 def cell_rows(probe: str) -> list[dict]:

@@ -19,11 +19,12 @@ import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+from design_probe import PROBES  # noqa: E402
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
 from sb3_macd.experiments import load_sweep  # noqa: E402
 
-PROBE_FOLDERS = ("design_n6_v1", "design_n6", "design_n3", "design_n15")
+PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
 
 
 def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:

@@ -1,11 +1,9 @@
-# studies/design_n15_matched: as studies/design_n15_warm/transfer.yaml, with each agent rewarded by its own distance in the
-# optimal matching (reward: matched) instead of the team's mean; as run by
-#   python train.py --config studies/design_n15_matched/transfer.yaml --init-from models/wip/current_n6/navigation_n6_transfer.zip \
-#       --out runs/design_n15_matched/transfer --threads 1 --no-progress
+# studies/design_n15_warm: as transfer.yaml, with 2 PPO epochs instead of 4 (half the update's cost per env-step); as run by
+#   python train.py --config studies/design_n15_warm/transfer_epochs2.yaml \
+#       --init-from models/wip/current_n6/navigation_n6_transfer.zip --out runs/design_n15_warm/transfer_epochs2 --threads 1 --no-progress
 env: navigation
 env_kwargs:
   n_agents: 15
-  reward: matched
 method: transfer
 seed: 0
 n_envs: 32
@@ -19,7 +17,7 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 4
+  n_epochs: 2
   learning_rate: lin_3.0e-4
   gamma: 0.97
   gae_lambda: 0.95

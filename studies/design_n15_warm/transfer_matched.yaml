@@ -1,12 +1,11 @@
-# studies/design_n15_matched: as studies/design_n15_warm/macd.yaml, with each agent rewarded by its own distance in the
-# optimal matching (reward: matched) instead of the team's mean; as run by
-#   python train.py --config studies/design_n15_matched/macd.yaml --init-from models/wip/current_n6/navigation_n6_macd.zip \
-#       --out runs/design_n15_matched/macd --threads 1 --no-progress
+# studies/design_n15_warm: as transfer.yaml, with each agent rewarded by its own distance in the optimal matching (reward: matched); as run by
+#   python train.py --config studies/design_n15_warm/transfer_matched.yaml \
+#       --init-from models/wip/current_n6/navigation_n6_transfer.zip --out runs/design_n15_warm/transfer_matched --threads 1 --no-progress
 env: navigation
 env_kwargs:
   n_agents: 15
   reward: matched
-method: macd
+method: transfer
 seed: 0
 n_envs: 32
 total_timesteps: 3500000
@@ -16,10 +15,6 @@ policy_kwargs:
   n_heads: 4
   n_hops: 2
   tau: 1.0
-  edge_fn: monotone
-  edge_threshold: 1.0
-  kl_norm: true
-  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -32,10 +27,6 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  cd_kl_weight: 0.1
-  target_kept_fraction: null
-  lagrange_lr: 0.5
-  comm_coef: 0.0
 eval_freq: 50000
 eval_episodes: 50
 checkpoint_freq: 250000

@@ -1,0 +1,55 @@
+"""The price of communication in MACD-RL's loss: a fixed cost and a Lagrange-multiplier budget on the filter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch as th
+
+
+@dataclass
+class CommBudget:
+    """What keeping edges costs in the loss, and the budget's multiplier update after each PPO update.
+
+    The loss gains ``(comm_coef + lambda) * kept`` with a budget on the kept fraction of in-range edges
+    (``target_kept_fraction``), or ``comm_coef * kept + lambda * messages / target_messages`` with a budget in
+    messages per agent per step. After an update ``lambda`` moves by ``lagrange_lr`` times the violation, in
+    the budget's own units, and is clipped at 0 (:class:`sb3_macd.MACDPPO` documents the parameters).
+
+    :param multiplier: the current ``lambda`` (``MACDPPO.lagrange_multiplier``, saved with the model)
+    """
+
+    comm_coef: float = 0.0
+    target_kept_fraction: float | None = None
+    target_messages: float | None = None
+    lagrange_lr: float = 0.5
+    multiplier: float = 0.0
+
+    @property
+    def kept_cost(self) -> float:
+        return self.comm_coef + (self.multiplier if self.target_kept_fraction is not None else 0.0)
+
+    @property
+    def message_cost(self) -> float:
+        return self.multiplier / self.target_messages if self.target_messages is not None else 0.0
+
+    def penalty(self, expected_kept: th.Tensor | None, messages: th.Tensor) -> th.Tensor | float:
+        """The loss term of one minibatch from its expected kept fraction (None: no candidate edge) and its
+        expected messages per agent per step, both differentiable."""
+        out: th.Tensor | float = 0.0
+        if self.kept_cost > 0 and expected_kept is not None:
+            out = out + self.kept_cost * expected_kept
+        if self.message_cost > 0:
+            out = out + self.message_cost * messages
+        return out
+
+    def update(self, expected_kept: float, messages: float) -> float | None:
+        """Move the multiplier by the update's mean violation of the budget; the new multiplier, None without one."""
+        if self.target_kept_fraction is not None:
+            violation = expected_kept - self.target_kept_fraction
+        elif self.target_messages is not None:
+            violation = (messages - self.target_messages) / self.target_messages
+        else:
+            return None
+        self.multiplier = max(0.0, self.multiplier + self.lagrange_lr * violation)
+        return self.multiplier
