@@ -20,8 +20,8 @@ import shutil
 import numpy as np
 from results_md import benchmark_parser, machine, read_tensorboard, update_section
 
-from sb3_macd.experiments import load_sweep
 from sb3_macd.runs import read_jsonl
+from sb3_macd.sweeps import load_sweep
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "studies" / "sweeps" / "n15_probe.yaml"

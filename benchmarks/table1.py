@@ -23,7 +23,7 @@ from oracle import run as oracle_run
 from results_md import benchmark_parser, machine, update_section
 
 from sb3_macd.evaluation import EVAL_SEED
-from sb3_macd.experiments import newest_checkpoint, paper_tables
+from sb3_macd.sweeps import newest_checkpoint, paper_tables
 from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

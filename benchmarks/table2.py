@@ -22,7 +22,7 @@ import shutil
 from results_md import benchmark_parser, machine, update_section
 
 from sb3_macd.evaluation import EVAL_SEED
-from sb3_macd.experiments import paper_tables
+from sb3_macd.sweeps import paper_tables
 from sb3_macd.training import evaluate_saved_model
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

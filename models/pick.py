@@ -20,7 +20,7 @@ import pathlib
 import shutil
 
 from sb3_macd.cli import OneLineErrorParser
-from sb3_macd.experiments import DONE_FILE
+from sb3_macd.sweeps import DONE_FILE
 from sb3_macd.training import VALIDATION_SEED, choose_model
 
 HERE = pathlib.Path(__file__).resolve().parent

@@ -130,7 +130,7 @@ def train_parser() -> argparse.ArgumentParser:
 
 def grid_main(args: argparse.Namespace) -> int:
     """``train.py --sweep`` and ``train.py --tune``."""
-    from sb3_macd import experiments
+    from sb3_macd import sweeps
 
     if args.sweep and args.tune:
         raise ValueError("pass one of --sweep and --tune")
@@ -141,10 +141,10 @@ def grid_main(args: argparse.Namespace) -> int:
         require("optuna", "sweep")
     workers = args.workers or 1
     if args.sweep:
-        spec, cells = experiments.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
+        spec, cells = sweeps.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
         print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({workers} at a time)")
         options = {"device": args.device, "verbose": args.verbose, "trusted": args.trust_model}
-        status = experiments.run_sweep(args.sweep, args.out, workers, args.address, args.threads, options)
+        status = sweeps.run_sweep(args.sweep, args.out, workers, args.address, args.threads, options)
         failed = {k: v for k, v in status.items() if v not in ("done", "not finished")}
         unfinished = [k for k, v in status.items() if v == "not finished"]
         print(f"{list(status.values()).count('done')} of {len(status)} cells done")
@@ -154,7 +154,7 @@ def grid_main(args: argparse.Namespace) -> int:
             print(f"not finished: {' '.join(unfinished)}; resume with the same command")
         print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
         return 1 if failed or unfinished else 0
-    for best in experiments.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads):
+    for best in sweeps.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads):
         print(f"best config: {best}\ntrain it with: python train.py --config {best}")
     return 0
 
@@ -519,17 +519,17 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 def sweep_evaluation(args: argparse.Namespace) -> int:
     """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves
     (``--out`` and ``--plot`` are checked by :func:`evaluate_main`)."""
-    from sb3_macd import experiments
+    from sb3_macd import sweeps
 
     if args.models:
         raise ValueError("--sweep evaluates the sweep's own models: pass no model zips with it")
-    experiments.read_cells(args.sweep)  # not a sweep folder: fail before any work
-    table = experiments.sweep_tables(args.sweep, args.episodes, args.seed, args.format)
+    sweeps.read_cells(args.sweep)  # not a sweep folder: fail before any work
+    table = sweeps.sweep_tables(args.sweep, args.episodes, args.seed, args.format)
     print(table)
     if args.out:
         pathlib.Path(args.out).write_text(table + "\n")
     if args.plot:
-        experiments.sweep_curves_plot(args.sweep, args.plot)
+        sweeps.sweep_curves_plot(args.sweep, args.plot)
         print(f"wrote {args.plot}")
     return 0
 

@@ -64,14 +64,13 @@ class MACDPPO(PPO):
         In every mode the entropy bonus is the mean per-agent entropy, so ``ent_coef`` does not scale with N.
     :param cd_coef: weight ``beta4`` of the VAE loss
     :param cd_kl_weight: weight of the prior term inside the VAE loss, ``L_cd = recon + cd_kl_weight * KL(q || p)``
-        (1: the paper's eq. 19). Below 1 (a beta-VAE) the cognitions stay informative: with the L2
-        reconstruction the observations' total variance is about 4 nats, so at 1 encoding them costs more KL
-        than it saves, and every posterior collapses onto the prior (benchmarks/RESULTS.md, "The recipe")
+        (1: the paper's eq. 19; below 1, a beta-VAE, keeps the cognitions from collapsing onto the prior:
+        benchmarks/RESULTS.md, "The recipe")
     :param comm_coef: communication cost: this times the expected fraction of in-range candidate edges that
         the CDN keeps (the mean of the soft keep probabilities ``sigmoid(f)``), added to the loss, as IC3Net,
         ATOC and I2C price their gates. 0 disables it.
     :param target_kept_fraction: a Lagrange multiplier ``lambda >= 0`` on the same expected kept fraction holds
-        it near this target (default 0.4, chosen in benchmarks/RESULTS.md): after each update
+        it near this target: after each update
         ``lambda += lagrange_lr * (kept - target)``, clipped at 0, and the loss gains ``lambda * kept``. None
         disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
     :param target_messages: a budget in messages instead of a fraction: the same multiplier holds the expected
@@ -81,8 +80,7 @@ class MACDPPO(PPO):
         Needs ``target_kept_fraction=None``.
     :param lagrange_lr: step size of that multiplier per update
     :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
-        the map f. Off by default: on navigation N=15 it pushed the posteriors apart (in-range KL 2.5 -> 70) and
-        the policy collapsed (benchmarks/RESULTS.md); kept for that ablation.
+        the map f (an ablation; off by default, benchmarks/RESULTS.md says why)
     :param store_edge_noise: keep the Gumbel noise of the rollout's edges and reuse it in the update, so that
         PPO's ratio compares the actions under the edges they were taken with (:class:`EdgeNoiseRolloutBuffer`).
         False resamples the edges in every pass, as before; kept for that ablation.

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from design_probe import PROBES  # noqa: E402
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
-from sb3_macd.experiments import load_sweep  # noqa: E402
+from sb3_macd.sweeps import load_sweep  # noqa: E402
 
 PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
 

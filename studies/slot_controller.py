@@ -93,7 +93,6 @@ def run(n_agents: int, episodes: int, seed: int, k: int | None, horizon: int, ex
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--check", action="store_true", help="regenerate and fail if RESULTS.md differs")
     args = parser.parse_args()
     label = {None: "all in range"}
     lines = [

@@ -97,12 +97,13 @@ def test_gymnasium_registration(env_id, kwargs, n):
 def test_the_normaliser_is_plain_json_inside_the_zip_and_makes_an_sb3_vecnormalize(tmp_path):
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_macd.training import atomic_save, load_vec_normalize
+    from sb3_macd.runs import save_checkpoint
+    from sb3_macd.training import load_vec_normalize
 
     env = VecNormalize(nav(), norm_obs=False, norm_reward=True, gamma=0.97)
     model = MACDPPO("MACDPolicy", env, **TINY)
     model.learn(64)
-    path = atomic_save(model, tmp_path / "m.zip")  # the normaliser travels inside the zip, as JSON
+    path = save_checkpoint(model, tmp_path / "m.zip", {})  # the normaliser travels inside the zip, as JSON
     restored = load_vec_normalize(path, nav())
     assert restored.gamma == 0.97 and restored.ret_rms.count == pytest.approx(env.ret_rms.count)
     assert restored.ret_rms.var == pytest.approx(env.ret_rms.var)

@@ -12,7 +12,7 @@ import pytest
 import yaml
 from conftest import TINY_RUN
 
-from sb3_macd import experiments, runs
+from sb3_macd import runs, sweeps
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.training import DEFAULTS, load_config, train
 
@@ -58,9 +58,9 @@ SPECS = [*(ROOT / "sb3_macd" / "sweeps").glob("*.yaml"), *(ROOT / "studies" / "s
 def test_every_shipped_spec_loads(spec, tmp_path):
     path = ROOT / spec
     if "space" in yaml.safe_load(path.read_text()):
-        experiments.load_search(path)
+        sweeps.load_search(path)
     else:
-        _, cells = experiments.load_sweep(path, root=tmp_path)
+        _, cells = sweeps.load_sweep(path, root=tmp_path)
         assert cells and all(c.config["total_timesteps"] > 0 for c in cells)
 
 
@@ -71,7 +71,7 @@ def test_single_run_flags_do_not_combine_with_a_sweep(capsys):
 
 
 def test_the_spec_expands_to_cells_in_dependency_order(tmp_path):
-    spec, cells = experiments.load_sweep(SMOKE, tmp_path)
+    spec, cells = sweeps.load_sweep(SMOKE, tmp_path)
     ids = [c.id for c in cells]
     assert len(cells) == 3 * 2 * 2 and len(set(ids)) == len(ids)
     for cell in cells:
@@ -89,13 +89,13 @@ def test_a_stage_of_a_chain_is_not_a_table_row(tmp_path):
         {"name": "stage2", "team": 3, "init_from": "stage1"},
         {"name": "n4", "team": 4, "init_from": "stage2"},
     ]
-    _, expanded = experiments.load_sweep(write_spec(tmp_path, name="chain", methods=["macd"], cells=cells), tmp_path)
+    _, expanded = sweeps.load_sweep(write_spec(tmp_path, name="chain", methods=["macd"], cells=cells), tmp_path)
     assert {c.name: c.table for c in expanded} == {"stage1": False, "stage2": True, "n4": True}
 
 
 def tiny_cell(tmp_path, timesteps):
     spec = write_spec(tmp_path, name="one", methods=["macd"], cells=[{"name": "a", **TINY_CELL, "timesteps": timesteps}])
-    return experiments.load_sweep(spec, tmp_path / "sweep")[1][0]
+    return sweeps.load_sweep(spec, tmp_path / "sweep")[1][0]
 
 
 def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_not_retrained(tmp_path):
@@ -103,23 +103,23 @@ def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_
     half = {**cell.config, "total_timesteps": 128}
     train(half, cell.run_dir, progress=False)  # as if the sweep was killed at 128 steps
     reports = []
-    experiments.run_cell(cell, pick_episodes=2, report=reports.append)
+    sweeps.run_cell(cell, pick_episodes=2, report=reports.append)
     segments = json.loads((cell.run_dir / "training.json").read_text())["segments"]
     assert [s["from_timesteps"] for s in segments] == [0, 128]  # continued, not from zero
     assert reports[-1]["done"] and reports[-1]["timesteps"] == 256
     lines = [json.loads(x)["timesteps"] for x in (cell.run_dir / "evaluations.jsonl").read_text().splitlines()]
     assert lines == sorted(set(lines))  # no evaluation twice
-    done = (cell.run_dir / experiments.DONE_FILE).read_text()
-    experiments.run_cell(cell, pick_episodes=2)
-    assert (cell.run_dir / experiments.DONE_FILE).read_text() == done
+    done = (cell.run_dir / sweeps.DONE_FILE).read_text()
+    sweeps.run_cell(cell, pick_episodes=2)
+    assert (cell.run_dir / sweeps.DONE_FILE).read_text() == done
     assert len(json.loads((cell.run_dir / "training.json").read_text())["segments"]) == 2
 
 
 def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):
     (tmp_path / "a").mkdir()
-    (tmp_path / "a" / experiments.FAILED_FILE).write_text(json.dumps({"error": "ValueError: boom"}))
+    (tmp_path / "a" / sweeps.FAILED_FILE).write_text(json.dumps({"error": "ValueError: boom"}))
     with pytest.raises(RuntimeError, match="a, failed: ValueError: boom"):
-        experiments._wait_for(tmp_path / "a", poll=0.01)
+        sweeps.trial.wait_for(tmp_path / "a", poll=0.01)
 
 
 def test_a_second_process_cannot_train_into_a_folder_in_use(tmp_path):
@@ -143,13 +143,13 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     deadline = time.time() + 600
     try:
-        while time.time() < deadline and not list(out.glob(f"*/{experiments.DONE_FILE}")):
+        while time.time() < deadline and not list(out.glob(f"*/{sweeps.DONE_FILE}")):
             assert driver.poll() is None, "the sweep driver exited before any cell finished"
             time.sleep(0.2)
     finally:
         os.killpg(driver.pid, signal.SIGKILL)  # kill -9 of the driver and everything it started
         driver.wait()
-    finished = {p.parent.name: p.read_text() for p in out.glob(f"*/{experiments.DONE_FILE}")}
+    finished = {p.parent.name: p.read_text() for p in out.glob(f"*/{sweeps.DONE_FILE}")}
     assert finished, "no cell finished within 10 minutes"
     assert len(finished) < 12
     time.sleep(1)
@@ -158,14 +158,14 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert "12 of 12 cells done" in again.stdout
     for name, record in finished.items():  # not retrained
-        assert (out / name / experiments.DONE_FILE).read_text() == record
+        assert (out / name / sweeps.DONE_FILE).read_text() == record
         assert len(json.loads((out / name / "training.json").read_text())["segments"]) == 1
-    for run_dir in (p.parent for p in out.glob(f"*/{experiments.DONE_FILE}")):
+    for run_dir in (p.parent for p in out.glob(f"*/{sweeps.DONE_FILE}")):
         lines = [json.loads(x)["timesteps"] for x in (run_dir / "evaluations.jsonl").read_text().splitlines()]
         assert lines == sorted(set(lines)), run_dir
         assert json.loads((run_dir / "training.json").read_text())["segments"][-1]["to_timesteps"] == 2048
-    nav4 = json.loads((out / "nav4_macd_s0" / experiments.DONE_FILE).read_text())
-    assert nav4["init_from"] == str((out / "nav3_macd_s0" / experiments.CHOSEN).resolve())
+    nav4 = json.loads((out / "nav4_macd_s0" / sweeps.DONE_FILE).read_text())
+    assert nav4["init_from"] == str((out / "nav3_macd_s0" / sweeps.CHOSEN).resolve())
 
     plot = tmp_path / "curves.png"
     assert evaluate_main(["--sweep", str(out), "--episodes", "4", "--plot", str(plot)]) == 0
@@ -232,7 +232,7 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
                 break
             time.sleep(2)
         assert "1 of 1 cells done" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
-        assert (tmp_path / "sweep" / "a_macd_s0" / experiments.DONE_FILE).is_file()
+        assert (tmp_path / "sweep" / "a_macd_s0" / sweeps.DONE_FILE).is_file()
     finally:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait()
@@ -252,7 +252,7 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     assert pick._sweep_choice(tmp_path, 300, 8) is None  # not a sweep cell
     chosen = {"file": "checkpoints/ckpt_4.zip", "timesteps": 4, "success": 0.5, "steps": 30.0, "kept_fraction": 0.2}
     record = {"chosen": chosen, "candidates": [chosen], "pick_episodes": 300, "result": {"timesteps": 8}}
-    (tmp_path / experiments.DONE_FILE).write_text(json.dumps(record))
+    (tmp_path / sweeps.DONE_FILE).write_text(json.dumps(record))
     assert pick._sweep_choice(tmp_path, 300, 8) == (chosen, [chosen])
     assert pick._sweep_choice(tmp_path, 100, 8) is None  # chosen on other episodes: pick.py evaluates again
     assert pick._sweep_choice(tmp_path, 300, 12) is None  # trained further after the sweep chose
@@ -261,8 +261,8 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
 def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):
     from ray.tune.search import Searcher
 
-    _, cells = experiments.load_sweep(SMOKE, tmp_path)
-    searcher = experiments.ready_cells(cells, pick_episodes=2)
+    _, cells = sweeps.load_sweep(SMOKE, tmp_path)
+    searcher = sweeps.ready_cells(cells, pick_episodes=2)
     first = [searcher.suggest(f"t{k}")["cell"]["id"] for k in range(4)]
     assert all(not next(c for c in cells if c.id == i).depends_on for i in first)  # the starts come first
     while (offered := searcher.suggest("busy")) not in (None, Searcher.FINISHED):
@@ -271,8 +271,8 @@ def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done
     start = next(c for c in cells if c.id == first[0])
     waiting = next(c for c in cells if c.depends_on == start.id)
     start.run_dir.mkdir(parents=True)
-    done = {"config": json.loads(json.dumps(experiments._comparable(start.config)))}
-    (start.run_dir / experiments.DONE_FILE).write_text(json.dumps(done))
+    done = {"config": json.loads(json.dumps(sweeps.trial.comparable(start.config)))}
+    (start.run_dir / sweeps.DONE_FILE).write_text(json.dumps(done))
     assert searcher.suggest("t9")["cell"]["id"] == waiting.id
     searcher.on_trial_complete("t1", error=True)  # a failed start releases its dependant, which fails with the reason
     assert searcher.suggest("t10")["cell"]["depends_on"] == first[1]
@@ -286,7 +286,7 @@ def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings
         "space:\n  algo_kwargs.learning_rate: {loguniform: [1.0e-4, 1.0e-3]}\n"
         "  algo_kwargs.target_kept_fraction: {uniform: [0.3, 0.6]}\n"
     )
-    _, searches = experiments.load_searches(spec)
+    _, searches = sweeps.load_searches(spec)
     assert set(searches) == {"macd", "transfer"}
     assert set(searches["macd"][1]) == {"algo_kwargs.learning_rate", "algo_kwargs.target_kept_fraction"}
     assert set(searches["transfer"][1]) == {"algo_kwargs.learning_rate"}

@@ -13,7 +13,7 @@ import yaml
 from sb3_macd import MACDPPO, joint_agents_v0, make_vec_env, parallel_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, run_episodes, welch_mark
-from sb3_macd.training import CONFIG_DIR, METHODS, TrainingMonitor, build_model, load_config, load_scenario_config
+from sb3_macd.training import CONFIG_DIR, METHODS, StopOnRequest, build_model, load_config, load_scenario_config
 
 
 def train_tiny(config, out, *extra):
@@ -47,7 +47,7 @@ def test_resume_continues_the_timestep_count(tiny_config, tmp_path):
 
 
 def test_interrupted_run_leaves_a_loadable_checkpoint(tiny_config, tmp_path, monkeypatch):
-    original = TrainingMonitor._on_step
+    original = StopOnRequest._on_step
 
     def interrupt_later(self):
         if self.model.num_timesteps >= 96 and not self.stop:
@@ -55,7 +55,7 @@ def test_interrupted_run_leaves_a_loadable_checkpoint(tiny_config, tmp_path, mon
             os.kill(os.getpid(), signal.SIGINT)
         return original(self)
 
-    monkeypatch.setattr(TrainingMonitor, "_on_step", interrupt_later)
+    monkeypatch.setattr(StopOnRequest, "_on_step", interrupt_later)
     assert train_tiny(tiny_config, tmp_path / "run") == 130
     (checkpoint,) = (tmp_path / "run" / "checkpoints").glob("interrupted_*.zip")
     assert MACDPPO.load(checkpoint).num_timesteps >= 96
@@ -88,7 +88,7 @@ def test_a_run_stops_at_its_success_target_or_its_time_budget(tiny_config, tmp_p
     # every evaluation succeeds (patched): the rule, not learning, is tested
     path.write_text(yaml.safe_dump({**config, "curriculum_threshold": 0.0, "stop_success": 1.0}))
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr("sb3_macd.training.run_episodes", _always_successful(run_episodes))
+        patch.setattr("sb3_macd.training.callbacks.run_episodes", _always_successful(run_episodes))
         assert train_tiny(path, tmp_path / "hit", "--curriculum", "2,3", "--timesteps", "4096") == 0
     record = json.loads((tmp_path / "hit" / "training.json").read_text())
     evaluations = [json.loads(line) for line in (tmp_path / "hit" / "evaluations.jsonl").read_text().splitlines()]

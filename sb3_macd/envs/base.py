@@ -121,6 +121,10 @@ class Scenario:
     team_key: ClassVar[str] = "n_agents"
     #: the slot counts of the first design (4 agents, 4 landmarks, ...), which its saved models were trained with
     legacy_slots: ClassVar[dict[str, int]] = {}
+    #: the paper's table of this scenario
+    table_title: ClassVar[str] = ""
+    #: what a team (``parse_team``) looks like, for error messages
+    team_format: ClassVar[str] = "a team size N >= 1"
 
     def __init__(
         self,
@@ -155,6 +159,24 @@ class Scenario:
     def team_size(cls, env_kwargs: dict[str, Any]) -> int:
         """The learning team's size that ``env_kwargs`` make (the default where they do not say)."""
         return int(env_kwargs.get(cls.team_key, cls.default(cls.team_key)))
+
+    @classmethod
+    def team_label(cls, env_kwargs: dict[str, Any]) -> str:
+        """The team as tables and run names write it: ``"6"`` (navigation), ``"5v2"`` (predator-prey)."""
+        return str(cls.team_size(env_kwargs))
+
+    @classmethod
+    def parse_team(cls, team: Any) -> dict[str, int]:
+        """A team as sweeps write it (``6``, ``"5v2"``) -> the scenario arguments that make it; ``ValueError``
+        when it is not :attr:`team_format`."""
+        if isinstance(team, bool) or not isinstance(team, (int, str)) or not str(team).isdigit() or int(team) < 1:
+            raise ValueError(f"team {team!r} is not {cls.team_format}")
+        return {cls.team_key: int(team)}
+
+    @classmethod
+    def team_order(cls, label: str) -> tuple[int, ...]:
+        """Sort key of team labels: smaller teams first."""
+        return tuple(int(x) for x in label.split("v"))
 
     @classmethod
     def default(cls, key: str) -> Any:

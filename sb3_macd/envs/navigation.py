@@ -49,6 +49,7 @@ class Navigation(Scenario):
     landmark_size = 0.05
     agent_accel = 5.0  # MPE's default sensitivity
     legacy_slots = {"k_agents": 4, "k_landmarks": 4}
+    table_title = "Table I: cooperative navigation"
 
     def __init__(
         self,

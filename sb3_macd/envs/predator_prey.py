@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sb3_macd.envs.base import ALL_IN_RANGE, ObsLayout, Scenario, nearest_visible
@@ -35,7 +37,20 @@ class PredatorPrey(Scenario):
     name = "predator_prey"
     agent_prefix = "predator"
     team_key = "n_predators"
+    table_title = "Table II: predator-prey"
+    team_format = "predators v preys, such as 5v2"
     legacy_slots = {"k_predators": 3, "k_preys": 2, "k_obstacles": 2}
+
+    @classmethod
+    def team_label(cls, env_kwargs: dict[str, Any]) -> str:
+        return f"{cls.team_size(env_kwargs)}v{int(env_kwargs.get('n_preys', cls.default('n_preys')))}"
+
+    @classmethod
+    def parse_team(cls, team: Any) -> dict[str, int]:
+        parts = str(team).lower().split("v") if isinstance(team, str) else []
+        if len(parts) != 2 or not all(p.isdigit() and int(p) >= 1 for p in parts):
+            raise ValueError(f"team {team!r} is not {cls.team_format}")
+        return {"n_predators": int(parts[0]), "n_preys": int(parts[1])}
 
     def __init__(
         self,

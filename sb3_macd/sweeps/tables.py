@@ -1,0 +1,199 @@
+"""The paper's Tables I and II from a sweep's chosen models (``evaluate.py --sweep``), and its learning curves."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import pathlib
+from typing import Any
+
+import numpy as np
+
+from sb3_macd.envs import SCENARIOS, scenario_class
+from sb3_macd.evaluation import EVAL_SEED, HIGHER_IS_BETTER, METRICS, EpisodeResults, welch_mark
+from sb3_macd.extras import require
+from sb3_macd.runs import RunDir
+from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE
+from sb3_macd.training import evaluate_saved_model
+
+#: the paper's tables, one per scenario, in its order
+TABLES = {name: cls.table_title for name, cls in SCENARIOS.items()}
+BASELINE = "transfer"
+
+
+def read_cells(root: str | os.PathLike) -> list[dict[str, Any]]:
+    root = pathlib.Path(root)
+    if not (root / "cells.json").is_file():
+        raise ValueError(f"{root} is not a sweep folder (no cells.json): pass the folder train.py --sweep wrote")
+    return json.loads((root / "cells.json").read_text())
+
+
+def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
+    """The chosen model of a finished cell on the evaluation seeds (cached in the run folder); None if unfinished."""
+
+    run_dir = pathlib.Path(cell["run_dir"])
+    model_path = run_dir / CHOSEN
+    if not (run_dir / DONE_FILE).is_file() or not model_path.is_file():
+        return None
+    key = {"episodes": episodes, "seed": seed, "model_mtime": model_path.stat().st_mtime_ns}
+    cache = run_dir / "sweep_eval.json"
+    if cache.is_file():
+        stored = json.loads(cache.read_text())
+        if stored.get("key") == key:
+            return EpisodeResults.from_json(stored, name=cell["id"])
+    result, _ = evaluate_saved_model(model_path, episodes, seed, name=cell["id"])
+    cache.write_text(json.dumps({"key": key, "episodes": result.to_json()["episodes"]}))
+    return result
+
+
+def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None = None, fmt: str = "markdown") -> str:
+    """Table I (navigation) and Table II (predator-prey) of a sweep's finished cells (see :func:`paper_tables`),
+    with a footer saying how they were measured and which cells are not finished."""
+
+    seed = EVAL_SEED if seed is None else seed
+    entries, missing = [], []
+    for cell in (c for c in read_cells(root) if c["table"]):
+        result = evaluate_cell(cell, episodes, seed)
+        if result is None:
+            missing.append(cell["id"])
+        else:
+            entries.append({**cell, "result": result})
+    seeds = {}
+    for e in entries:
+        seeds.setdefault((e["env"], e["team"], e["method"]), set()).add(e["seed"])
+    several = max((len(v) for v in seeds.values()), default=0) > 1
+    how = (
+        f"{episodes} episodes per model on the evaluation seeds {seed} + k, acting deterministically; each cell's "
+        "model chosen by the checkpoint rule (sweep_cell.json). "
+        + (
+            "Several seeds: mean +- std over seeds of the per-seed means; Welch's t-test (5%) over the pooled episodes."
+            if several
+            else "One seed: means over episodes; Welch's t-test (5%) over episodes."
+        )
+        + " Marks: success/steps/reward against TRANSFER; + better, = no significant difference, - worse."
+    )
+    payload, text = paper_tables(entries, fmt)
+    if fmt == "json":
+        return json.dumps({"how": how, "unfinished": missing, **payload}, indent=1)
+    if fmt == "csv":
+        return text + f"# {how}\n" + (f"# unfinished: {' '.join(missing)}\n" if missing else "")
+    return text + f"\n\n{how}" + (f"\nNot finished (left out): {', '.join(missing)}." if missing else "")
+
+
+def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: bool = True) -> tuple[dict, str]:
+    """The paper's layout from evaluated models: one table per scenario, one row per team size; per method the
+    success (%), steps, reward and messages per agent per step, and Welch marks of each method against TRANSFER.
+
+    :param entries: dicts with ``env``, ``team``, ``method``, ``seed`` and ``result`` (an ``EpisodeResults``).
+        Several seeds of a cell give the mean +- std over seeds of the per-seed means, and the t-test runs over
+        the pooled episodes of all seeds.
+    :return: the rows per scenario (JSON-ready) and the tables as text (markdown or CSV)
+    """
+
+    groups: dict[tuple[str, str, str], list] = {}
+    for e in entries:
+        groups.setdefault((e["env"], e["team"], e["method"]), []).append(e["result"])
+    methods = list(dict.fromkeys(e["method"] for e in entries))
+    columns = ("success", "steps", "reward", "messages")
+    payload: dict[str, list[dict[str, Any]]] = {}
+    for env in TABLES:
+        rows = []
+        for team in sorted({e["team"] for e in entries if e["env"] == env}, key=scenario_class(env).team_order):
+            row: dict[str, Any] = {"team": team}
+            pooled = {}
+            for method in methods:
+                runs = groups.get((env, team, method), [])
+                row[f"{method} seeds"] = len(runs)
+                for metric in columns:
+                    per_seed = [float(getattr(r, metric).mean()) * (100 if metric == "success" else 1) for r in runs]
+                    row[f"{method} {metric}"] = float(np.mean(per_seed)) if per_seed else None
+                    row[f"{method} {metric} std"] = float(np.std(per_seed)) if len(per_seed) > 1 else None
+                if runs:
+                    pooled[method] = {m: np.concatenate([getattr(r, m) for r in runs]) for m in METRICS}
+            for method in methods:
+                if method != BASELINE and method in pooled and BASELINE in pooled:
+                    row[f"{method} vs {BASELINE}"] = " ".join(
+                        welch_mark(pooled[method][m], pooled[BASELINE][m], HIGHER_IS_BETTER[m]) for m in METRICS
+                    )
+            rows.append(row)
+        if rows:
+            payload[env] = rows
+    out = []
+    for env, rows in payload.items():
+        header = list(dict.fromkeys(k for row in rows for k in row))
+        if fmt == "csv":
+            buffer = io.StringIO()
+            buffer.write(f"# {TABLES[env]}\n")
+            writer = csv.DictWriter(buffer, fieldnames=header)
+            writer.writeheader()
+            writer.writerows(rows)
+            out.append(buffer.getvalue())
+            continue
+        shown = ["N" if env == "navigation" else "predators v preys"]
+        for method in methods:
+            label = {"macd": "MACD-RL", "transfer": "TRANSFER"}.get(method, method)
+            shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
+        marks = [k for k in header if k.endswith(f"vs {BASELINE}")]
+        shown += [k.replace("macd", "MACD-RL").replace(BASELINE, "TRANSFER") for k in marks]
+        lines = [f"**{TABLES[env]}**", ""] if titles else []
+        lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
+        for row in rows:
+            cells_out = [row["team"]]
+            for method in methods:
+                for metric in columns:
+                    value, std = row[f"{method} {metric}"], row[f"{method} {metric} std"]
+                    digits = {"success": 1, "reward": 3}.get(metric, 2)
+                    text = "-" if value is None else f"{value:.{digits}f}"
+                    cells_out.append(text + (f" ± {std:.{digits}f}" if std is not None else ""))
+            cells_out += [row.get(k, "") for k in marks]
+            lines.append("| " + " | ".join(cells_out) + " |")
+        out.append("\n".join(lines))
+    return payload, ("" if fmt == "csv" else "\n\n").join(out)
+
+
+def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
+    """Evaluation success (top) and episode steps (bottom) against timesteps, one column per scenario: one line
+    per cell and method (mean over seeds), seeds shaded (min to max)."""
+    matplotlib = require("matplotlib", "viz")
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
+
+    path = check_output(path, FIGURE_SUFFIXES, "--plot")
+    cells = read_cells(root)
+    envs = [env for env in TABLES if any(c["env"] == env for c in cells)]
+    fig, axes = plt.subplots(2, len(envs), figsize=(max(8, 6.5 * len(envs)), 7.5), squeeze=False, sharex="col")
+    for column, env in enumerate(envs):
+        lines: dict[tuple[str, str], list[dict[str, np.ndarray]]] = {}
+        for cell in (c for c in cells if c["env"] == env):
+            rows = RunDir(cell["run_dir"]).evaluations()
+            if rows:
+                curve = {k: np.array([r[k] for r in rows], dtype=float) for k in ("timesteps", "success", "steps")}
+                curve["success"] *= 100
+                lines.setdefault((cell["name"], cell["method"]), []).append(curve)
+        for row, (metric, label) in enumerate((("success", "evaluation success (%)"), ("steps", "evaluation steps"))):
+            ax = axes[row, column]
+            for (name, method), curves in lines.items():
+                grid = np.unique(np.concatenate([c["timesteps"] for c in curves]))
+                values = np.stack([np.interp(grid, c["timesteps"], c[metric], right=np.nan) for c in curves])
+                seeds = f"{len(curves)} seed{'s' if len(curves) > 1 else ''}"
+                (line,) = ax.plot(grid, np.nanmean(values, axis=0), marker=".", label=f"{name} {method} ({seeds})")
+                if len(curves) > 1:
+                    low, high = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+                    ax.fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+            ax.set_ylabel(f"{label}, validation seeds")
+            ax.grid(alpha=0.3)
+            if metric == "success":
+                ax.set_title(TABLES[env])
+                ax.set_ylim(-2, 102)
+                ax.legend(fontsize=7)
+            else:
+                ax.set_xlabel("timesteps")
+    fig.suptitle(f"sweep {pathlib.Path(root).name}: evaluation during training (mean over seeds; band: min to max)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,117 @@
+"""One trial of a sweep: train a cell (resuming if it was cut), then choose its model by the checkpoint rule."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import shutil
+import time
+from typing import Any
+
+from sb3_macd.runs import RunDir, atomic_write, read_run_state
+from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE, FAILED_FILE, Cell
+from sb3_macd.training import choose_model, train
+
+
+def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
+    """The checkpoint (or final model) with the most timesteps, to continue from."""
+
+    found = []
+    for path in [*run_dir.glob("checkpoints/*.zip"), run_dir / "model.zip"]:
+        state = read_run_state(path) if path.is_file() else None
+        if state is not None:
+            found.append((int(state["timesteps"]), path.name == "model.zip", path))
+    return max(found)[2] if found else None
+
+
+def comparable(config: dict[str, Any]) -> dict[str, Any]:
+    """The config as a finished cell is compared with its spec: the thread count is the machine's, not the recipe's."""
+    return {k: v for k, v in config.items() if k != "torch_threads"}
+
+
+def finished_record(cell: Cell) -> dict[str, Any] | None:
+    """The cell's result when it finished with the config it has now (else None: it must (re)train)."""
+    path = cell.run_dir / DONE_FILE
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    if record.get("config") != json.loads(json.dumps(comparable(cell.config))):
+        return None
+    return record
+
+
+def wait_for(dependency: pathlib.Path, poll: float = 2.0) -> pathlib.Path:
+    while True:
+        if (dependency / DONE_FILE).is_file():
+            return dependency / CHOSEN
+        if (dependency / FAILED_FILE).is_file():
+            reason = json.loads((dependency / FAILED_FILE).read_text()).get("error", "")
+            raise RuntimeError(f"the cell it starts from, {dependency.name}, failed: {reason}")
+        time.sleep(poll)
+
+
+def run_cell(
+    cell: Cell, pick_episodes: int, report: Any = None, progress: bool = False, **train_options: Any
+) -> dict[str, Any]:
+    """Train one cell into its run folder (or continue it), choose its model, write ``sweep_cell.json``.
+
+    :param report: called with a metrics dict at every evaluation and at the end (Tune's ``report``)
+    :param train_options: ``device``, ``verbose``, ``trusted``: passed to :func:`sb3_macd.training.train`
+    """
+    report = report or (lambda metrics: None)
+    done = finished_record(cell)
+    if done is not None:
+        report({**done["result"], "done": True})
+        return done
+    (cell.run_dir / FAILED_FILE).unlink(missing_ok=True)
+    try:
+        done = _train_and_choose(cell, pick_episodes, report, progress, train_options)
+    except Exception as error:  # not BaseException: Tune ends a trial's thread with SystemExit
+        cell.run_dir.mkdir(parents=True, exist_ok=True)
+        (cell.run_dir / FAILED_FILE).write_text(json.dumps({"error": f"{type(error).__name__}: {error}"}))
+        raise
+    report({**done["result"], "done": True})
+    return done
+
+
+def _train_and_choose(
+    cell: Cell, pick_episodes: int, report: Any, progress: bool, train_options: dict[str, Any]
+) -> dict[str, Any]:
+
+    init = wait_for(cell.run_dir.parent / cell.depends_on) if cell.depends_on else cell.init_file
+    resume = newest_checkpoint(cell.run_dir) if RunDir(cell.run_dir).run_file.is_file() else None
+    on_eval = lambda e: report({k: e[k] for k in ("timesteps", "success", "steps", "reward", "team_size")})  # noqa: E731
+    train(
+        cell.config,
+        cell.run_dir,
+        resume=resume,
+        init_from=None if resume else init,
+        progress=progress,
+        overwrite=resume is None,  # killed before its first checkpoint: nothing to keep
+        on_evaluation=on_eval,
+        **train_options,
+    )
+    chosen, scores = choose_model(cell.run_dir, pick_episodes)
+    shutil.copy(cell.run_dir / chosen["file"], cell.run_dir / CHOSEN)
+    record = RunDir(cell.run_dir).training()
+    result = {
+        "timesteps": int(record["timesteps"]),
+        "success": chosen["success"],
+        "steps": chosen["steps"],
+        "team_size": int(record["team_size"]),
+        "wall_time_min": record["wall_time_min"],
+    }
+    done = {"cell": cell.to_json(), "config": comparable(cell.config), "chosen": chosen, "candidates": scores,
+            "pick_episodes": pick_episodes, "init_from": str(init) if init else None, "result": result}  # fmt: skip
+    atomic_write(cell.run_dir / DONE_FILE, json.dumps(done, indent=1).encode())
+    return done
+
+
+def sweep_trainable(params: dict[str, Any]) -> None:
+    """The Ray Tune trainable: one cell (Tune passes the cell's JSON form)."""
+    import torch as th
+    from ray import tune
+
+    cell = Cell(**{**params["cell"], "run_dir": pathlib.Path(params["cell"]["run_dir"])})
+    th.set_num_threads(int(cell.config["torch_threads"]))
+    run_cell(cell, params["pick_episodes"], report=tune.report, **params.get("train_options", {}))

@@ -1,0 +1,229 @@
+"""Models of a run: built from a config, resumed with the config's settings, warm-started, saved, and chosen by
+the checkpoint rule on validation episodes."""
+
+from __future__ import annotations
+
+import contextlib
+import inspect
+import json
+import os
+import pathlib
+import zipfile
+from collections.abc import Iterator
+from typing import Any
+
+from stable_baselines3 import PPO
+from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.evaluation import run_episodes
+from sb3_macd.policies import MACDFeaturesExtractor, MACDPolicy
+from sb3_macd.ppo import MACDPPO
+from sb3_macd.runs import NORMALIZER, read_run_state
+from sb3_macd.seeds import VALIDATION_SEED, check_selection_seed
+from sb3_macd.serialization import normalizer_from_state, read_data, read_extra
+from sb3_macd.training.config import METHODS, parse_schedule
+
+
+def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
+    """An SB3 ``VecNormalize`` (reward normalisation only, as in training) over ``venv``, from a model zip saved
+    by train.py (the normaliser travels inside it) or a ``.normalizer.json`` file."""
+    state = read_extra(path, NORMALIZER) if zipfile.is_zipfile(path) else json.loads(pathlib.Path(path).read_text())
+    if state is None:
+        raise ValueError(f"{path} carries no reward normaliser")
+    env = VecNormalize(
+        venv,
+        norm_obs=False,
+        norm_reward=True,
+        gamma=state["gamma"],
+        epsilon=state["epsilon"],
+        clip_reward=state["clip_reward"],
+    )
+    env.ret_rms = normalizer_from_state(state, str(path))
+    return env
+
+
+def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
+    algo_kwargs, policy_kwargs = _config_kwargs(config)
+    with _kwargs_errors():
+        return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
+
+
+def _config_kwargs(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The config's MACDPPO and policy kwargs (schedules parsed, the method's comm mode), names checked."""
+    algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
+    policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
+    _check_kwargs(algo_kwargs, policy_kwargs)
+    return algo_kwargs, policy_kwargs
+
+
+@contextlib.contextmanager
+def _kwargs_errors() -> Iterator[None]:
+    """A bad value in algo_kwargs / policy_kwargs as one ``ValueError`` line."""
+    try:
+        yield
+    except (TypeError, AssertionError, ValueError) as error:
+        raise ValueError(f"algo_kwargs / policy_kwargs: {str(error).splitlines()[0] or type(error).__name__}") from None
+
+
+def resume_model(
+    config: dict[str, Any], resume: Any, env: Any, run_dir: pathlib.Path, device: str, verbose: int, trusted: bool
+) -> MACDPPO:
+    """Load ``resume`` to continue with the config's hyperparameters, not the checkpoint's (as rl-zoo3 does).
+
+    PPO's and MACDPPO's settings (``n_epochs``, ``batch_size``, ``cd_kl_weight``, the budget, ...), the schedules
+    and the policy kwargs all come from the config, so that a resumed run trains as its ``config.yaml`` says; the
+    weights, optimizer state, timestep count and Lagrange multiplier come from the checkpoint. Policy kwargs that
+    change the network's shape are refused with a ``ValueError``.
+    """
+    algo_kwargs, policy_kwargs = _config_kwargs(config)
+    with _kwargs_errors():  # the checks a new model makes, without building one
+        probe = MACDPPO("MACDPolicy", env, policy_kwargs=policy_kwargs, _init_setup_model=False, **algo_kwargs)
+    # Every hyperparameter as a new model from this config would have it (defaults for what the config leaves out);
+    # the schedules are set by apply_schedules, the rollout buffer's class is the checkpoint's.
+    settings = {name: getattr(probe, name) for name in _hyperparameter_names() if hasattr(probe, name)}
+    saved = read_data(resume).get("policy_kwargs")
+    saved = dict(saved) if isinstance(saved, dict) else {}
+    changed = {**saved, **policy_kwargs}  # what the config leaves out stays as saved
+    objects = {"policy_kwargs": changed} if changed != saved else {}
+    try:
+        model = MACDPPO.load(
+            resume,
+            env=env,
+            device=device,
+            trusted=trusted,
+            custom_objects=objects,
+            tensorboard_log=str(run_dir / "tb"),
+            verbose=verbose,
+            **settings,
+        )
+    except RuntimeError as error:  # the saved weights do not fit the network these policy kwargs build
+        first = str(error).splitlines()[0]
+        raise ValueError(f"{resume}: its weights do not fit the config's policy_kwargs ({first})") from None
+    apply_schedules(model, config)
+    return model
+
+
+def _algo_kwarg_names() -> set[str]:
+    """What a config's ``algo_kwargs`` may hold: MACDPPO's and PPO's arguments."""
+    names = set(inspect.signature(MACDPPO.__init__).parameters) | set(inspect.signature(PPO.__init__).parameters)
+    return names - {"self", "policy", "env", "kwargs", "policy_kwargs", "seed", "tensorboard_log", "verbose", "device"}
+
+
+def _hyperparameter_names() -> set[str]:
+    """The algo kwargs a resume sets on the loaded model (the schedules are set by ``apply_schedules``)."""
+    schedules = {"learning_rate", "clip_range", "clip_range_vf"}
+    return _algo_kwarg_names() - schedules - {"rollout_buffer_class", "rollout_buffer_kwargs", "_init_setup_model"}
+
+
+def _check_kwargs(algo_kwargs: dict[str, Any], policy_kwargs: dict[str, Any]) -> None:
+    """Unknown algo_kwargs / policy_kwargs names, with the accepted ones."""
+    algo_names = _algo_kwarg_names()
+    unknown = sorted(set(algo_kwargs) - algo_names)
+    if unknown:
+        raise ValueError(f"unknown algo_kwargs {unknown}; accepted: {sorted(algo_names)}")
+    policy_names = set(inspect.signature(MACDPolicy.__init__).parameters) | set(
+        inspect.signature(MACDFeaturesExtractor.__init__).parameters
+    )
+    policy_names |= {"ortho_init", "optimizer_class", "optimizer_kwargs", "normalize_images", "log_std_init"}
+    policy_names -= {"self", "observation_space", "action_space", "lr_schedule", "kwargs"}
+    unknown = sorted(set(policy_kwargs) - policy_names)
+    if unknown:
+        raise ValueError(f"unknown policy_kwargs {unknown}; accepted: {sorted(policy_names)}")
+
+
+def _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs) -> MACDPPO:
+    return MACDPPO(
+        "MACDPolicy",
+        env,
+        policy_kwargs=policy_kwargs,
+        seed=config["seed"],
+        tensorboard_log=str(run_dir / "tb"),
+        verbose=verbose,
+        device=device,
+        **algo_kwargs,
+    )
+
+
+def apply_schedules(model: MACDPPO, config: dict[str, Any]) -> None:
+    """Set the learning-rate and clip-range schedules from the config (a safely loaded model has constants)."""
+    algo = config["algo_kwargs"]
+    model.learning_rate = parse_schedule(algo.get("learning_rate", 3e-4))
+    model._setup_lr_schedule()
+    model.clip_range = FloatSchedule(parse_schedule(algo.get("clip_range", 0.2)))
+    vf = algo.get("clip_range_vf")
+    model.clip_range_vf = None if vf is None else FloatSchedule(parse_schedule(vf))
+
+
+#: Parameters a warm start may leave at their fresh initialisation: the CDN's map f, whose
+#: parametrisation ("monotone" or "mlp") the new run may change, and the KL scale that goes with it.
+_WARM_START_OPTIONAL = ("features_extractor.cdn.edge_fn.", "features_extractor.cdn.kl_scale")
+
+
+def warm_start(model: MACDPPO, source: MACDPPO) -> list[str]:
+    """Copy ``source``'s policy weights into ``model``; return the names left at their initialisation.
+
+    Only the CDN's edge map f (and its KL scale) may differ, so that a model trained with one f warm-starts
+    a run with another; any other difference is a ``ValueError``.
+    """
+    result = model.policy.load_state_dict(source.policy.state_dict(), strict=False)
+    names = list(result.missing_keys) + list(result.unexpected_keys)
+    # SB3 also lists the shared extractor under pi_/vf_features_extractor: the same tensors.
+    wrong = [name for name in names if not name.removeprefix("pi_").removeprefix("vf_").startswith(_WARM_START_OPTIONAL)]
+    if wrong:
+        raise ValueError(f"the warm-start model's network does not match this run's (differs in {wrong[:4]})")
+    fresh = [name for name in result.missing_keys if name.startswith("features_extractor.")]
+    if fresh:
+        print(f"warm start: {', '.join(fresh)} start fresh (edge map f differs from the source model's)")
+    return fresh
+
+
+def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The scenario a saved model was trained on (``{"env", "env_kwargs", "method", "stage"}``), if recorded."""
+    scenario = read_data(path).get("scenario_config")  # plain JSON: nothing is unpickled
+    return scenario if isinstance(scenario, dict) else None
+
+
+def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
+    """What the checkpoint rule chooses among: ``best_model.zip``, the last four checkpoints, ``model.zip``."""
+    checkpoints = sorted(run_dir.glob("checkpoints/ckpt_*.zip"), key=lambda p: read_run_state(p)["timesteps"])
+    found = [run_dir / "best_model.zip", *checkpoints[-4:], run_dir / "model.zip"]
+    return [p for p in found if p.is_file()]
+
+
+def evaluate_saved_model(
+    path: str | os.PathLike, episodes: int, seed: int, name: str = "model", **env_overrides: Any
+) -> tuple[Any, MACDPPO]:
+    """Load a model zip and run ``episodes`` episodes on seeds ``seed + k`` of the scenario it was trained on
+    (``env_overrides`` change its scenario arguments); return the ``EpisodeResults`` and the model."""
+    scenario = load_scenario_config(path)
+    env_kwargs = {**scenario["env_kwargs"], **env_overrides}
+    model = MACDPPO.load(path, env=make_vec_env(scenario["env"], 1, **env_kwargs), device="cpu")
+    return run_episodes(model, scenario["env"], env_kwargs, episodes, seed=seed, name=name), model
+
+
+def choose_model(
+    run_dir: str | os.PathLike, episodes: int = 300, seed: int = VALIDATION_SEED
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The checkpoint rule, the same for every method: among :func:`model_candidates`, the highest success on
+    ``episodes`` validation episodes (seeds ``VALIDATION_SEED + k``, apart from training and from the tables'
+    evaluation seeds), then the fewest steps. Returns the chosen candidate's scores and everyone's."""
+    check_selection_seed(seed, episodes)
+    run_dir = pathlib.Path(run_dir)
+    scores = []
+    for path in model_candidates(run_dir):
+        result, model = evaluate_saved_model(path, episodes, seed)
+        s = result.summary()
+        scores.append(
+            {
+                "file": str(path.relative_to(run_dir)),
+                "timesteps": int(model.num_timesteps),
+                "success": s["success_mean"] / 100,
+                "steps": round(s["steps_mean"], 3),
+                "kept_fraction": round(s["kept_fraction"], 3),
+            }
+        )
+    if not scores:
+        raise ValueError(f"{run_dir} holds no model to choose from")
+    return max(scores, key=lambda r: (r["success"], -r["steps"])), scores

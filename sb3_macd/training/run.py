@@ -1,0 +1,294 @@
+"""``train``: a run from its config into its folder, stage by stage of the curriculum, resumable.
+
+Preparing (:func:`prepare_run`) checks every input and builds the first model in memory, before anything is
+written; each stage (:func:`run_stage`) is one ``model.learn`` with the stage's callbacks
+(:mod:`sb3_macd.training.callbacks`); finishing (:func:`finish_run`) evaluates the final model on the validation
+seeds and writes ``training.json`` and the model card. See :mod:`sb3_macd.runs` for what the folder guarantees.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch as th
+import yaml
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+from sb3_macd import runs
+from sb3_macd.envs import scenario_class
+from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.evaluation import results_table, run_episodes
+from sb3_macd.ppo import MACDPPO
+from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
+from sb3_macd.seeds import VALIDATION_SEED
+from sb3_macd.training.callbacks import stage_callbacks
+from sb3_macd.training.config import stage_kwargs, team_size, validate_config
+from sb3_macd.training.models import build_model, load_scenario_config, resume_model, warm_start
+from sb3_macd.training.shaping import shaped
+
+
+@dataclass
+class PreparedRun:
+    """A run checked and built in memory: its config, curriculum and first model; nothing written yet."""
+
+    config: dict[str, Any]
+    run_dir: pathlib.Path
+    sizes: list[int | None]  #: the curriculum's team sizes ([None]: the config's own)
+    stage: int  #: the stage to start (resume: the checkpoint's)
+    model: MACDPPO
+    run_state: dict[str, Any] = field(default_factory=dict)  #: the resumed checkpoint's
+
+    def stage_env(self, index: int, reward_stats: Any = None) -> Any:
+        """The training VecEnv of stage ``index``: monitored, shaped, reward-normalised as the config says."""
+        return training_env(self.config, stage_kwargs(self.config, self.sizes[index]), reward_stats)
+
+
+def training_env(config: dict[str, Any], env_kwargs: dict[str, Any], reward_stats: Any = None) -> Any:
+    """``n_envs`` teams of the scenario; ``VecMonitor`` records the scenario's own returns, lengths and success
+    (before shaping); then the shaping wrappers and SB3's ``VecNormalize`` on rewards (``reward_stats``: a
+    running mean-std to continue from)."""
+    env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **env_kwargs)
+    env = VecMonitor(env, info_keywords=("is_success",))
+    env = shaped(env, config["success_bonus"], config["coverage_bonus"])
+    if not config["normalize_reward"]:
+        return env
+    env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(config["algo_kwargs"].get("gamma", 0.99)))
+    if reward_stats is not None:
+        env.ret_rms = reward_stats
+    return env
+
+
+def prepare_run(
+    config: dict[str, Any],
+    run_dir: pathlib.Path,
+    resume: str | os.PathLike | None,
+    init_from: str | os.PathLike | None,
+    device: str,
+    verbose: int,
+    trusted: bool,
+    overwrite: bool,
+) -> PreparedRun:
+    """Every check that can fail on bad input, and the first model, in memory, before the folder is touched."""
+    config = validate_config(copy.deepcopy(config))
+    if resume is not None and init_from is not None:
+        raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
+    th.set_num_threads(int(config["torch_threads"]))
+    runs.check_run_dir(run_dir, resume, overwrite)
+    sizes: list[int | None] = list(config["curriculum"]) if config["curriculum"] else [None]
+    stage, run_state, reward_stats = 0, {}, None
+    if resume is not None:
+        run_state = runs.read_run_state(resume) or {}
+        stage = min(int((load_scenario_config(resume) or {}).get("stage", run_state.get("stage", 0))), len(sizes) - 1)
+        if config["normalize_reward"]:
+            reward_stats = runs.read_checkpoint_normalizer(resume)
+            if reward_stats is None:
+                legacy = pathlib.Path(resume).with_name(pathlib.Path(resume).stem + ".vecnormalize.pkl")
+                hint = f" ({legacy.name} is an old pickle, not read: pickles can run code)" if legacy.is_file() else ""
+                raise ValueError(f"{resume} carries no reward normaliser{hint}: resuming would restart it")
+    env = training_env(config, stage_kwargs(config, sizes[stage]), reward_stats)
+    largest = max((n for n in sizes if n is not None), default=team_size(config))
+    runs.check_memory({**config, "env_kwargs": stage_kwargs(config, largest)}, env.observation_space["obs"].shape[-1])
+    if resume is not None:
+        model = resume_model(config, resume, env, run_dir, device=device, verbose=verbose, trusted=trusted)
+        model.tensorboard_purge_step = model.num_timesteps  # the killed segment's later events are dropped
+        if run_state.get("timesteps", model.num_timesteps) != model.num_timesteps:
+            raise ValueError(f"{resume}: its run state ({run_state['timesteps']} steps) does not match its model")
+    else:
+        model = build_model(config, env, run_dir, device=device, verbose=verbose)
+        if init_from is not None:
+            warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
+    return PreparedRun(config, run_dir, sizes, stage, model, run_state)
+
+
+def run_stage(
+    run: PreparedRun,
+    index: int,
+    segments: runs.Segments,
+    stop: runs.StopRequest,
+    progress: bool,
+    on_evaluation: Any = None,
+) -> str | None:
+    """Train curriculum stage ``index`` to the end of the budget, its success threshold or a stop; return what
+    ended it: None (the steps ran out), ``"threshold"``, ``"max_minutes"``, ``"no_threshold"`` (an earlier
+    stage's budget ran out before its threshold) or ``"nothing_left"``. A stop request saves
+    ``checkpoints/interrupted_<timesteps>.zip`` and raises :class:`TrainingInterrupted`."""
+    config, model = run.config, run.model
+    if index > run.stage:
+        previous = model.get_vec_normalize_env()
+        model.set_env(run.stage_env(index, previous.ret_rms if previous is not None else None))
+    kwargs = stage_kwargs(config, run.sizes[index])
+    model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
+    remaining = int(config["total_timesteps"]) - model.num_timesteps
+    if remaining <= 0:
+        return "nothing_left"
+    last_stage = index == len(run.sizes) - 1
+    callbacks = stage_callbacks(
+        run.run_dir, config, kwargs, scenario_class(config["env"]).team_size(kwargs), index, segments, stop,
+        stop_at_success=config["stop_success"] if last_stage else config["curriculum_threshold"],
+        progress=progress, on_evaluation=on_evaluation,
+    )  # fmt: skip
+    model.learn(remaining, callback=callbacks.as_list(), reset_num_timesteps=False, tb_log_name="run")
+    segments.update(model.num_timesteps)
+    if stop:
+        state = {"stage": index, "wall_time_min": round(segments.productive_minutes(), 2)}
+        path = save_checkpoint(model, run.run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip", state)
+        segments.update(model.num_timesteps)
+        print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
+        raise TrainingInterrupted(path)
+    if callbacks.clock.out_of_time:
+        print(f"\nmax_minutes {config['max_minutes']} reached at {model.num_timesteps} timesteps")
+        return "max_minutes"
+    if callbacks.evaluation.reached_threshold:
+        if last_stage:
+            print(f"\nstop_success {config['stop_success']} reached at {model.num_timesteps} timesteps")
+        return "threshold"
+    if not last_stage:
+        print(f"team size {run.sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
+        return "no_threshold"
+    return None
+
+
+def train(
+    config: dict[str, Any],
+    run_dir: str | os.PathLike,
+    resume: str | os.PathLike | None = None,
+    init_from: str | os.PathLike | None = None,
+    progress: bool = True,
+    device: str = "cpu",
+    verbose: int = 0,
+    trusted: bool = False,
+    overwrite: bool = False,
+    on_evaluation: Any = None,
+) -> pathlib.Path:
+    """Train as ``config`` says into ``run_dir``; return the path of the final model.
+
+    With a curriculum, each stage trains at its team size until evaluation success reaches
+    ``curriculum_threshold``, then the next stage starts from the same weights; the last stage runs to
+    ``total_timesteps``. SIGINT or SIGTERM saves ``checkpoints/interrupted_<timesteps>.zip`` and raises
+    :class:`TrainingInterrupted`. Every input is checked, and the first model built, before anything is
+    written; see :mod:`sb3_macd.runs` for what the run folder guarantees.
+
+    :param resume: a checkpoint to continue: weights, timestep count, optimizer state, normaliser, curriculum
+        stage; the hyperparameters are the config's (:func:`~sb3_macd.training.models.resume_model`)
+    :param init_from: a model (any team size, same observation width) whose weights start this run
+    :param device: torch device
+    :param verbose: SB3 verbosity
+    :param trusted: load ``resume`` / ``init_from`` with SB3's unpickling (files you trust only)
+    :param overwrite: replace a run already in ``run_dir`` (otherwise that is a ``ValueError``)
+    :param on_evaluation: called with each evaluation's summary (timesteps, success, steps, reward, team_size)
+    """
+    run_dir = pathlib.Path(run_dir)
+    run = prepare_run(config, run_dir, resume, init_from, device, verbose, trusted, overwrite)
+    config, model = run.config, run.model
+    lock = runs.lock_run_dir(run_dir)  # one process per run folder: a second one is refused here
+    try:
+        runs.claim_run_dir(run_dir, resume, overwrite)
+        atomic_write(run_dir / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+        if resume is not None:
+            runs.truncate_evaluations(run_dir, model.num_timesteps)
+        segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run.run_state.get("wall_time_min", 0.0)))
+        stop = runs.StopRequest()
+        stopped_by = None
+        with stop.installed():
+            for index in range(run.stage, len(run.sizes)):
+                ended = run_stage(run, index, segments, stop, progress, on_evaluation)
+                last_stage = index == len(run.sizes) - 1
+                if ended == "max_minutes":
+                    stopped_by = "max_minutes"
+                elif ended == "threshold" and last_stage:
+                    stopped_by = "stop_success"
+                if ended in ("max_minutes", "no_threshold", "nothing_left") or last_stage:
+                    break
+            assert model.scenario_config is not None
+            state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
+            final = save_checkpoint(model, run_dir / "model.zip", state)
+            segments.update(model.num_timesteps)
+            incomplete = run.sizes[-1] is not None and model.scenario_config["stage"] < len(run.sizes) - 1
+            finish_run(run_dir, config, model, incomplete=incomplete, stopped_by=stopped_by)
+        return final
+    finally:
+        lock.close()
+
+
+def finish_run(
+    run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool, stopped_by: str | None = None
+) -> None:
+    """Evaluate the final model on the validation seeds, record it in training.json, and write the model card."""
+    kwargs = model.scenario_config["env_kwargs"]
+    result = run_episodes(model, config["env"], kwargs, config["eval_episodes"], seed=VALIDATION_SEED, name="model")
+    summary = result.summary()
+    path = RunDir(run_dir).training_file
+    record = json.loads(path.read_text())
+    record.update(
+        team_size=scenario_class(config["env"]).team_size(kwargs),
+        curriculum_incomplete=bool(incomplete),
+        stopped_by=stopped_by,  # "max_minutes", "stop_success" or None (the timesteps ran out)
+        curriculum_threshold=config["curriculum_threshold"],
+        final_evaluation={
+            "episodes": int(summary["episodes"]),
+            "success": summary["success_mean"] / 100,
+            "steps": summary["steps_mean"],
+            "reward": summary["reward_mean"],
+            "messages": summary["messages_mean"],
+            "kept_fraction": summary["kept_fraction"],
+        },
+    )
+    atomic_write(path, json.dumps(record, indent=1).encode())
+    write_model_card(run_dir, config, model, record, results_table([result]))
+
+
+def write_model_card(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, record: dict, table: str) -> None:
+    """``README.md`` in the run folder: what was trained, how, how well, and how to load it."""
+    method = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all agents", "none": "no communication"}
+    kwargs = model.scenario_config["env_kwargs"]
+    lines = [
+        f"# {run_dir.name}",
+        "",
+        f"**{method[config['method']]}** on **{config['env']}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
+        f" trained by `train.py` (sb3-macd) for {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min"
+        f" ({record['machine']}).",
+        "",
+    ]
+    if record["curriculum_incomplete"]:
+        lines += [
+            f"The curriculum {config['curriculum']} stopped at team size {record['team_size']}: this model is trained "
+            "for that size.",
+            "",
+        ]
+    lines += [
+        f"## Evaluation ({record['final_evaluation']['episodes']} validation episodes, deterministic)",
+        "",
+        table,
+        "",
+        "`python evaluate.py model.zip` gives the paper's table on the evaluation seeds (100 episodes).",
+        "",
+        "## Load it",
+        "",
+        "```python",
+        "from sb3_macd import MACDPPO, make_vec_env",
+        "",
+        f'env = make_vec_env("{config["env"]}", 4, {", ".join(f"{k}={v!r}" for k, v in kwargs.items())})',
+        f'model = MACDPPO.load("{run_dir.name}/model.zip", env=env)  # PPO.load works too, for acting',
+        "actions, _ = model.predict(env.reset(), deterministic=True)",
+        "```",
+        "",
+        "## Recipe (`config.yaml`)",
+        "",
+        "```yaml",
+        yaml.safe_dump(config, sort_keys=False).strip(),
+        "```",
+    ]
+    (run_dir / "README.md").write_text("\n".join(lines) + "\n")
+
+
+class TrainingInterrupted(Exception):
+    """Raised by :func:`train` after a Ctrl-C, once the checkpoint is safely on disk."""
+
+    def __init__(self, checkpoint: pathlib.Path) -> None:
+        super().__init__(f"training interrupted; checkpoint at {checkpoint}")
+        self.checkpoint = checkpoint

@@ -1,0 +1,36 @@
+# Table I of the current design (every entity in range, per-agent credit): navigation N = 15, 20, 29 for MACD-RL and
+# TRANSFER, one chain from the current design's N=6 models (models/wip/current_n6: the package's navigation_<method>.yaml
+# from scratch to 95% validation success, studies/design_n6), with the same config, budget and checkpoint rule for
+# both methods: the package's second stage, navigation_<method>_finetune.yaml (4 epochs, learning rate 3e-4 decaying
+# linearly to 0 over the cell's budget, shared reward). Chosen on validation probes (studies/design_n15_warm,
+# benchmarks/RESULTS.md "design_probe"): warm-starting from N=6 learns at N=15 where 15 minutes from scratch did not
+# (26% against 0% validation success in 20 minutes for TRANSFER); each agent's own matched distance as reward did
+# worse (0%); 2 epochs instead of 4 was level per minute. MACD-RL holds the kept fraction of in-range edges at 0.4
+# (the issue's target is <= 0.5 at N >= 15; without a budget the warm start kept 0.59).
+#   python train.py --sweep studies/sweeps/table1_current.yaml --workers 2      # resume: the same command
+#   python evaluate.py --sweep runs/sweeps/table1_current
+# A cell cut by the end of a machine continues from its newest checkpoint; checkpoints that must outlive the
+# machine are committed to models/wip/table1_current/ (models/wip/README.md).
+name: table1_current
+methods: [macd, transfer]
+seeds: [0]
+pick_episodes: 300
+defaults:
+  env: navigation
+  config: navigation_{method}_finetune.yaml
+  algo_kwargs: {target_kept_fraction: 0.4}
+  eval_freq: 100000
+  checkpoint_freq: 100000
+cells:
+  - name: nav15
+    team: 15
+    init_from: models/wip/current_n6/navigation_n6_{method}.zip
+    timesteps: 4000000
+  - name: nav20
+    team: 20
+    init_from: nav15
+    timesteps: 3000000
+  - name: nav29
+    team: 29
+    init_from: nav20
+    timesteps: 3000000
