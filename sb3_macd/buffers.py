@@ -1,4 +1,5 @@
-"""``EdgeNoiseRolloutBuffer``: SB3's dict rollout buffer plus the Gumbel noise of each step's sampled edges."""
+"""Rollout buffers: ``EdgeNoiseRolloutBuffer`` (SB3's dict buffer plus the Gumbel noise of each step's sampled edges)
+and ``AgentRolloutBuffer`` (per-agent rewards, values and GAE), with the per-agent rewards they store."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import DictRolloutBuffer
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
 
 class EdgeNoiseRolloutBuffer(DictRolloutBuffer):
@@ -119,3 +121,28 @@ class AgentRolloutBuffer(EdgeNoiseRolloutBuffer):
         if self._flat_agent is None or self.last_indices is None:
             raise RuntimeError("call get() first")
         return {name: array[self.last_indices] for name, array in self._flat_agent.items()}
+
+
+def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_agents: int, scale: float = 1.0) -> np.ndarray:
+    """Each agent's reward of a step, ``(n_envs, N)``: the reward the wrappers passed on (the team's) plus the
+    agent's own deviation from the team mean (``info["agent_reward"]``), times ``scale``, the factor a reward
+    normaliser applied to the team's reward (:func:`reward_scale`). With shared rewards that is the team's
+    reward for everyone; a team-level bonus a wrapper added reaches every agent. Envs with no ``agent_reward``
+    give every agent the team's reward."""
+    out = np.repeat(np.asarray(team_rewards, dtype=np.float32)[:, None], n_agents, axis=1)
+    for idx, info in enumerate(infos):
+        own = info.get("agent_reward")
+        if own is not None:
+            own = np.asarray(own, dtype=np.float32)
+            out[idx] += scale * (own - own.mean())
+    return out
+
+
+def reward_scale(env: Any) -> float:
+    """The factor SB3's ``VecNormalize`` (the outermost one normalising rewards) multiplies rewards by at this
+    step, ``1 / sqrt(return variance + epsilon)``; 1 without one. Its clipping is not applied to the deviations."""
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, VecNormalize) and env.norm_reward:
+            return float(1.0 / np.sqrt(env.ret_rms.var + env.epsilon))
+        env = env.venv
+    return 1.0

@@ -22,227 +22,12 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.distributions import MultiCategoricalDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
-from torch.distributions import Categorical
 
-from sb3_macd.nn.cdn import CDNOutput, CognitionDifferenceNetwork
-from sb3_macd.nn.entities import EntitySetEncoder
-from sb3_macd.nn.layers import mlp
-from sb3_macd.nn.scn import SoftCommunicationNetwork
-
-COMM_MODES = ("cdn", "range", "full", "none")
-CRITICS = ("agent", "team")
-
-
-class SharedCategoricalDistribution(MultiCategoricalDistribution):
-    """``MultiDiscrete([n] * N)`` as one batched ``Categorical`` over ``(B, N, n)`` logits.
-
-    SB3's ``MultiCategoricalDistribution`` loops over the N sub-actions in Python; every sub-action here
-    has the same ``n``, so one ``Categorical`` covers them all. The joint log-probability and entropy are
-    sums over agents, exactly as SB3's; ``agent_log_prob``/``agent_entropy`` give the per-agent terms.
-    """
-
-    def __init__(self, action_dims: list[int]) -> None:
-        super().__init__(action_dims)
-        self.n_actions = int(action_dims[0])
-
-    def proba_distribution(self, action_logits: th.Tensor) -> SharedCategoricalDistribution:
-        logits = action_logits.reshape(action_logits.shape[0], -1, self.n_actions)
-        self.distribution = Categorical(logits=logits, validate_args=False)  # validation costs as much as the rest
-        return self
-
-    def agent_log_prob(self, actions: th.Tensor) -> th.Tensor:
-        return self.distribution.log_prob(actions.reshape(actions.shape[0], -1).long())
-
-    def agent_entropy(self) -> th.Tensor:
-        return self.distribution.entropy()
-
-    def log_prob(self, actions: th.Tensor) -> th.Tensor:
-        return self.agent_log_prob(actions).sum(-1)
-
-    def entropy(self) -> th.Tensor:
-        return self.agent_entropy().sum(-1)
-
-    def sample(self) -> th.Tensor:
-        return self.distribution.sample()
-
-    def mode(self) -> th.Tensor:
-        return self.distribution.logits.argmax(-1)
-
-
-class CommOutput(NamedTuple):
-    """Per-agent states and what the communication did, for losses, logging and plots."""
-
-    states: th.Tensor  #: (B, N, H)
-    edges: th.Tensor  #: kept edges, diagonal 1, (B, N, N)
-    attention: list[th.Tensor]  #: one (B, heads, N, N) per hop
-    cdn: CDNOutput | None  #: CDN internals (comm="cdn" only)
-
-
-class MACDFeaturesExtractor(BaseFeaturesExtractor):
-    """CDN (or a plain shared encoder) followed by the SCN; outputs per-agent states ``(B, N, H)``.
-
-    ``features_dim`` is the per-agent width ``H``. The team size N is read from the input, so the same
-    weights run at any N.
-
-    :param observation_space: the joint ``Dict(obs=Box(N, D), comm=Box(N, N))`` space
-    :param comm: ``"cdn"`` MACD-RL; ``"range"`` TRANSFER-style attention over every agent in range;
-        ``"full"`` attention over all agents; ``"none"`` no communication
-    :param hidden_dim: width ``H`` of agent states
-    :param cognition_dim: size of the VAE cognition (``"cdn"``)
-    :param n_heads: attention heads
-    :param n_hops: communication hops K
-    :param tau: Gumbel-Softmax temperature (``"cdn"``)
-    :param edge_fn: the CDN's map f, ``"monotone"`` or ``"mlp"`` (``"cdn"``; see :class:`CognitionDifferenceNetwork`)
-    :param edge_threshold: initial threshold of the monotone f (``"cdn"``)
-    :param kl_norm: normalise the cognition difference by its running in-range mean before f (``"cdn"``)
-    :param detach_kl: the policy's gradient through the edges stops at the cognition difference (``"cdn"``)
-    :param obs_layout: the per-agent observation's entity layout (``scenario.obs_layout.to_json()``), read as a
-        set of entities; None: a flat vector through an MLP
-    """
-
-    def __init__(
-        self,
-        observation_space: spaces.Dict,
-        comm: str = "cdn",
-        hidden_dim: int = 64,
-        cognition_dim: int = 16,
-        n_heads: int = 4,
-        n_hops: int = 2,
-        tau: float = 1.0,
-        edge_fn: str = "monotone",
-        edge_threshold: float = 1.0,
-        kl_norm: bool = True,
-        detach_kl: bool = False,
-        obs_layout: dict[str, Any] | None = None,
-    ) -> None:
-        check_joint_space(observation_space)
-        super().__init__(observation_space, features_dim=hidden_dim)
-        if comm not in COMM_MODES:
-            raise ValueError(f"unknown comm mode {comm!r}; expected one of {COMM_MODES}")
-        self.comm = comm
-        obs_dim = observation_space["obs"].shape[1]
-        self.obs_dim = obs_dim
-        if obs_layout is not None and EntitySetEncoder(obs_layout, 4).obs_dim != obs_dim:
-            raise ValueError(f"obs_layout {obs_layout} describes observations of another width than {obs_dim}")
-        if comm == "cdn":
-            self.cdn = CognitionDifferenceNetwork(
-                obs_dim,
-                hidden_dim,
-                cognition_dim,
-                tau=tau,
-                edge_fn=edge_fn,
-                edge_threshold=edge_threshold,
-                kl_norm=kl_norm,
-                detach_kl=detach_kl,
-                obs_layout=obs_layout,
-            )
-            self.node = mlp([hidden_dim + cognition_dim, hidden_dim], last_activation=True)
-        elif obs_layout is None:
-            self.encoder = mlp([obs_dim, hidden_dim, hidden_dim], last_activation=True)
-        else:
-            self.encoder = EntitySetEncoder(obs_layout, hidden_dim)
-        self.scn = SoftCommunicationNetwork(hidden_dim, n_heads, n_hops)
-
-    def communicate(
-        self, observations: dict[str, th.Tensor], deterministic: bool = False, edge_noise: th.Tensor | None = None
-    ) -> CommOutput:
-        obs, comm = observations["obs"], observations["comm"]
-        if obs.shape[-1] != self.obs_dim:
-            raise ValueError(f"this policy expects per-agent observations of width {self.obs_dim}, got {obs.shape[-1]}")
-        n = obs.shape[1]
-        eye = th.eye(n, dtype=obs.dtype, device=obs.device)
-        cdn_out = None
-        if self.comm == "cdn":
-            cdn_out = self.cdn(obs, comm, deterministic=deterministic, edge_noise=edge_noise)
-            nodes = self.node(th.cat([cdn_out.hidden, cdn_out.cognition], dim=-1))
-            edges = cdn_out.edges
-        else:
-            nodes = self.encoder(obs)
-            if self.comm == "range":
-                edges = comm * (1.0 - eye) + eye
-            elif self.comm == "full":
-                edges = th.ones_like(comm)
-            else:
-                edges = eye.expand_as(comm)
-        states, attention = self.scn(nodes, None if self.comm == "none" else edges)
-        return CommOutput(states, edges, attention, cdn_out)
-
-    def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
-        return self.communicate(observations).states
-
-
-class AgentHeads(nn.Module):
-    """The policy's "mlp_extractor": a per-agent actor latent, and a critic latent that is per agent (its own state
-    after the hops and the team's mean and max pooled states; ``critic="agent"``) or the team's (the pooled states
-    alone, one value per team; ``critic="team"``)."""
-
-    def __init__(self, hidden_dim: int, critic: str = "agent") -> None:
-        super().__init__()
-        if critic not in CRITICS:
-            raise ValueError(f"critic must be one of {CRITICS}, got {critic!r}")
-        self.critic_mode = critic
-        self.latent_dim_pi = self.latent_dim_vf = hidden_dim
-        self.actor = mlp([hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
-        width = 3 * hidden_dim if critic == "agent" else 2 * hidden_dim
-        self.critic = mlp([width, hidden_dim, hidden_dim], nn.Tanh, last_activation=True)
-
-    def forward(self, states: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        return self.forward_actor(states), self.forward_critic(states)
-
-    def forward_actor(self, states: th.Tensor) -> th.Tensor:
-        return self.actor(states)
-
-    def forward_critic(self, states: th.Tensor) -> th.Tensor:
-        # Mean and max over agents: invariant to their order and defined at any N (eq. 15's centralised Q).
-        team = th.cat([states.mean(dim=1), states.amax(dim=1)], dim=-1)
-        if self.critic_mode == "team":
-            return self.critic(team)  # (B, H)
-        return self.critic(th.cat([states, team.unsqueeze(1).expand(-1, states.shape[1], -1)], dim=-1))  # (B, N, H)
-
-
-class ValueNorm(nn.Module):
-    """Running mean and variance of the critic's targets, as MAPPO's ValueNorm: the per-agent critic learns
-    normalised returns, and values are de-normalised for GAE and for SB3. Debiased exponential averages, updated
-    once per rollout; saved with the weights.
-
-    :param beta: weight of the past per update
-    """
-
-    def __init__(self, beta: float = 0.99, epsilon: float = 1e-5) -> None:
-        super().__init__()
-        self.beta, self.epsilon = beta, epsilon
-        self.register_buffer("running_mean", th.zeros(()))
-        self.register_buffer("running_mean_sq", th.zeros(()))
-        self.register_buffer("debias", th.zeros(()))
-
-    def mean_std(self) -> tuple[th.Tensor, th.Tensor]:
-        debias = self.debias.clamp_min(self.epsilon)
-        mean, mean_sq = self.running_mean / debias, self.running_mean_sq / debias
-        return mean, (mean_sq - mean * mean).clamp_min(1e-2).sqrt()
-
-    @th.no_grad()
-    def update(self, targets: th.Tensor) -> None:
-        targets = targets.detach().to(self.running_mean.dtype)
-        self.running_mean.mul_(self.beta).add_((1 - self.beta) * targets.mean())
-        self.running_mean_sq.mul_(self.beta).add_((1 - self.beta) * (targets * targets).mean())
-        self.debias.mul_(self.beta).add_(1 - self.beta)
-
-    def normalize(self, x: th.Tensor) -> th.Tensor:
-        if self.debias <= 0:
-            return x
-        mean, std = self.mean_std()
-        return (x - mean) / std
-
-    def denormalize(self, x: th.Tensor) -> th.Tensor:
-        if self.debias <= 0:
-            return x
-        mean, std = self.mean_std()
-        return x * std + mean
+from sb3_macd.nn.extractor import COMM_MODES, CommOutput, MACDFeaturesExtractor, check_joint_space
+from sb3_macd.nn.heads import CRITICS, AgentHeads, SharedCategoricalDistribution, ValueNorm
 
 
 class EvaluatedActions(NamedTuple):
@@ -252,21 +37,6 @@ class EvaluatedActions(NamedTuple):
     agent_log_prob: th.Tensor  #: (B, N)
     agent_entropy: th.Tensor  #: (B, N)
     comm: CommOutput
-
-
-def check_joint_space(observation_space: spaces.Space) -> None:
-    """Raise a ``ValueError`` unless ``observation_space`` is the joint ``Dict(obs=(N, D), comm=(N, N))``."""
-    ok = (
-        isinstance(observation_space, spaces.Dict)
-        and set(observation_space.spaces) == {"obs", "comm"}
-        and len(observation_space["obs"].shape) == 2
-        and observation_space["comm"].shape == (observation_space["obs"].shape[0],) * 2
-    )
-    if not ok:
-        raise ValueError(
-            "MACDPolicy needs the joint observation Dict(obs=Box(N, D), comm=Box(0, 1, (N, N))) of "
-            f"sb3_macd.make_vec_env or joint_agents_v0, got {observation_space}"
-        )
 
 
 #: ActorCriticPolicy arguments this policy fixes itself, with the only value it accepts (SB3's default).
@@ -516,3 +286,9 @@ class MACDPolicy(ActorCriticPolicy):
         """Kept edges and attention for a batch of joint observations (for plots and logs)."""
         obs_tensor, _ = self.obs_to_tensor(obs) if not isinstance(obs.get("obs"), th.Tensor) else (obs, True)
         return self._run(obs_tensor, deterministic)[2]
+
+
+__all__ = [
+    "COMM_MODES", "CRITICS", "AgentHeads", "CommOutput", "EvaluatedActions", "MACDFeaturesExtractor", "MACDPolicy",
+    "SharedCategoricalDistribution", "ValueNorm", "check_joint_space", "check_policy_kwargs",
+]  # fmt: skip

@@ -17,9 +17,8 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
-from sb3_macd.budget import CommBudget
-from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer
-from sb3_macd.nn.cdn import in_range_candidates
+from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer, per_agent_rewards, reward_scale
+from sb3_macd.communication import CommBudget, edge_statistics, expected_messages, in_range_statistics
 from sb3_macd.policies import MACDPolicy
 
 RATIO_MODES = ("agent", "joint")
@@ -531,31 +530,6 @@ class MACDPPO(PPO):
         return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
 
 
-def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_agents: int, scale: float = 1.0) -> np.ndarray:
-    """Each agent's reward of a step, ``(n_envs, N)``: the reward the wrappers passed on (the team's) plus the
-    agent's own deviation from the team mean (``info["agent_reward"]``), times ``scale``, the factor a reward
-    normaliser applied to the team's reward (:func:`reward_scale`). With shared rewards that is the team's
-    reward for everyone; a team-level bonus a wrapper added reaches every agent. Envs with no ``agent_reward``
-    give every agent the team's reward."""
-    out = np.repeat(np.asarray(team_rewards, dtype=np.float32)[:, None], n_agents, axis=1)
-    for idx, info in enumerate(infos):
-        own = info.get("agent_reward")
-        if own is not None:
-            own = np.asarray(own, dtype=np.float32)
-            out[idx] += scale * (own - own.mean())
-    return out
-
-
-def reward_scale(env: Any) -> float:
-    """The factor SB3's ``VecNormalize`` (the outermost one normalising rewards) multiplies rewards by at this
-    step, ``1 / sqrt(return variance + epsilon)``; 1 without one. Its clipping is not applied to the deviations."""
-    while isinstance(env, VecEnvWrapper):
-        if isinstance(env, VecNormalize) and env.norm_reward:
-            return float(1.0 / np.sqrt(env.ret_rms.var + env.epsilon))
-        env = env.venv
-    return 1.0
-
-
 def env_obs_layout(env: Any) -> dict[str, Any] | None:
     """The JSON form of the env's observation layout (``make_vec_env``'s scenarios have one), or None."""
     try:
@@ -592,30 +566,3 @@ def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> No
             f"model expects per-agent observations of width {saved_d}, but the env gives {given_d}: "
             "use the scenario and observation slots (k_* arguments) the model was trained with"
         )
-
-
-def in_range_statistics(keep_prob: th.Tensor, kl: th.Tensor, comm: th.Tensor) -> tuple[th.Tensor | None, float, float]:
-    """Over in-range candidate edges (self excluded): the mean soft keep probability (differentiable; the
-    expected kept fraction), and the mean and median cognition difference KL. None and NaNs with no candidate."""
-    candidates = in_range_candidates(comm)
-    count = candidates.sum()
-    if count == 0:
-        return None, float("nan"), float("nan")
-    expected_kept = (keep_prob * candidates).sum() / count
-    in_range = kl.detach()[candidates > 0]
-    return expected_kept, in_range.mean().item(), in_range.median().item()
-
-
-def expected_messages(keep_prob: th.Tensor, comm: th.Tensor) -> th.Tensor:
-    """The expected number of kept neighbours per agent per step (self excluded; differentiable)."""
-    return (keep_prob * in_range_candidates(comm)).sum() / (comm.shape[0] * comm.shape[-1])
-
-
-def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:
-    """Fraction of in-range candidate edges that are kept, and mean kept neighbours per agent (self excluded)."""
-    n = edges.shape[-1]
-    off_diagonal = 1.0 - th.eye(n, dtype=edges.dtype, device=edges.device)
-    kept = edges.detach() * off_diagonal
-    candidates = in_range_candidates(comm).sum()
-    fraction = ((kept * comm).sum() / candidates).item() if candidates > 0 else float("nan")
-    return fraction, (kept.sum() / (edges.shape[0] * n)).item()

@@ -8,11 +8,10 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.buffers import AgentRolloutBuffer
+from sb3_macd.buffers import AgentRolloutBuffer, per_agent_rewards
 from sb3_macd.envs import make_scenario
 from sb3_macd.nn.entities import EntitySetEncoder
 from sb3_macd.policies import ValueNorm
-from sb3_macd.ppo import per_agent_rewards
 
 
 def test_agents_see_every_landmark_and_agent_in_range_at_n29():
@@ -107,7 +106,7 @@ def test_per_agent_rewards_keep_the_wrappers_team_reward_and_each_agents_deviati
 def test_per_agent_rewards_are_normalised_like_the_team_reward():
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from sb3_macd.ppo import reward_scale
+    from sb3_macd.buffers import reward_scale
 
     env = VecNormalize(VecMonitor(make_vec_env("navigation", 4, seed=0, n_agents=3, reward="matched")), norm_obs=False)
     env.reset()

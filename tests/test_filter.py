@@ -9,9 +9,9 @@ import torch as th
 from stable_baselines3.common.logger import configure
 
 from sb3_macd import MACDPPO, make_vec_env
+from sb3_macd.communication import expected_messages
 from sb3_macd.evaluation import _act, results_table, run_episodes
 from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
-from sb3_macd.ppo import expected_messages
 
 #: the N=6 MACD-RL model shipped before the filter existed: its f kept every edge
 PRE_FILTER_MODEL = (

@@ -1,10 +1,13 @@
-"""The price of communication in MACD-RL's loss: a fixed cost and a Lagrange-multiplier budget on the filter."""
+"""Communication in the loss and the logs: the budget (a fixed cost and a Lagrange multiplier on the filter) and the
+statistics of the kept edges it reads."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch as th
+
+from sb3_macd.nn.cdn import in_range_candidates
 
 
 @dataclass
@@ -53,3 +56,30 @@ class CommBudget:
             return None
         self.multiplier = max(0.0, self.multiplier + self.lagrange_lr * violation)
         return self.multiplier
+
+
+def in_range_statistics(keep_prob: th.Tensor, kl: th.Tensor, comm: th.Tensor) -> tuple[th.Tensor | None, float, float]:
+    """Over in-range candidate edges (self excluded): the mean soft keep probability (differentiable; the
+    expected kept fraction), and the mean and median cognition difference KL. None and NaNs with no candidate."""
+    candidates = in_range_candidates(comm)
+    count = candidates.sum()
+    if count == 0:
+        return None, float("nan"), float("nan")
+    expected_kept = (keep_prob * candidates).sum() / count
+    in_range = kl.detach()[candidates > 0]
+    return expected_kept, in_range.mean().item(), in_range.median().item()
+
+
+def expected_messages(keep_prob: th.Tensor, comm: th.Tensor) -> th.Tensor:
+    """The expected number of kept neighbours per agent per step (self excluded; differentiable)."""
+    return (keep_prob * in_range_candidates(comm)).sum() / (comm.shape[0] * comm.shape[-1])
+
+
+def edge_statistics(edges: th.Tensor, comm: th.Tensor) -> tuple[float, float]:
+    """Fraction of in-range candidate edges that are kept, and mean kept neighbours per agent (self excluded)."""
+    n = edges.shape[-1]
+    off_diagonal = 1.0 - th.eye(n, dtype=edges.dtype, device=edges.device)
+    kept = edges.detach() * off_diagonal
+    candidates = in_range_candidates(comm).sum()
+    fraction = ((kept * comm).sum() / candidates).item() if candidates > 0 else float("nan")
+    return fraction, (kept.sum() / (edges.shape[0] * n)).item()
