@@ -1,0 +1,218 @@
+"""``evaluate.py`` / ``sb3-macd-evaluate``: the paper's tables of model zips or of a sweep, with pictures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+from typing import Any
+
+from sb3_macd.cli.common import (
+    EVALUATE_SWEEP_FLAGS,
+    OneLineErrorParser,
+    add_team_flags,
+    dests,
+    make_team_size,
+    positive_int,
+    refuse_unused,
+    set_threads,
+    team_overrides,
+)
+from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
+from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.visualize import (
+    FIGURE_SUFFIXES,
+    VIDEO_SUFFIXES,
+    attention_plot,
+    check_output,
+    learning_curves_plot,
+    read_evaluations,
+    record_episode,
+)
+
+EVALUATE_HELP = """\
+Columns (per model, over --episodes episodes on seeds that training never uses, acting deterministically):
+  success  percentage of episodes that succeeded: navigation, every agent within 0.1 of its optimally
+           matched landmark; predator-prey, every prey captured
+  steps    episode length: steps until success, or the time limit
+  reward   the team's mean per-agent reward per step, averaged over the episode's steps
+  messages     kept neighbours per agent per step (self excluded), mean over episodes: how much the
+               agents communicate (MACD-RL keeps a subset of the candidates, TRANSFER keeps them all)
+  candidates   agents within communication range per agent per step (self excluded), mean over episodes
+  kept fraction  all messages over all candidates
+  mean/std over episodes; t-test: Welch's two-tailed t-test at 5% of each model against --baseline,
+  '+' significantly better, '=' no significant difference, '-' significantly worse
+  (in the order success/steps/reward).
+"""
+
+
+def evaluate_parser() -> argparse.ArgumentParser:
+    p = OneLineErrorParser(
+        description="Evaluate MACD-RL models: the success / steps / reward table of the paper.",
+        epilog=EVALUATE_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("models", nargs="*", help="model zips (saved by train.py or MACDPPO.save)")
+    p.add_argument("--sweep", metavar="DIR", help="a sweep folder (train.py --sweep): the paper's Tables I and II")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--baseline", help="model zip to compare against with the t-test (may be one of the models)")
+    p.add_argument(
+        "--env", choices=["navigation", "predator_prey"], help="scenario (default: the one the model was trained on)"
+    )
+    add_team_flags(p)
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode k runs on seed SEED + k (default {EVAL_SEED})")
+    p.add_argument("--stochastic", action="store_true", help="sample actions and edges instead of acting deterministically")
+    p.add_argument(
+        "--edges",
+        choices=EDGE_RULES,
+        default="argmax",
+        help="MACD-RL acting deterministically: keep the argmax edges (default, the tables' rule) or sample them",
+    )
+    p.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
+    p.add_argument("--out", help="also write the table (or, with --format json, the per-episode results) to this file")
+    p.add_argument(
+        "--render", metavar="FILE.gif|FILE.mp4", help="record one episode of the first model: kept edges bold, dropped dashed"
+    )
+    p.add_argument("--show-comm-range", action="store_true", help="--render: draw each agent's communication range")
+    p.add_argument("--attention", metavar="FILE.png", help="plot one agent's attention over its neighbours (paper Fig. 5)")
+    p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
+    p.add_argument("--plot", metavar="FILE.png", help="learning curves of the models' runs (their evaluations.jsonl)")
+    p.add_argument("--threads", type=positive_int)
+    p.add_argument("--trust-model", action="store_true", help="load with SB3's unpickling (see README, Security)")
+    return p
+
+
+def model_label(path: str) -> str:
+    p = pathlib.Path(path)
+    return f"{p.parent.name}/{p.stem}" if p.stem in ("model", "best_model") else p.stem
+
+
+def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, dict[str, Any]]:
+    """Load a model and work out the scenario to run it on (its own, with the command line's overrides)."""
+    from sb3_macd.envs.vec import make_vec_env
+    from sb3_macd.ppo import MACDPPO
+    from sb3_macd.training import load_scenario_config
+
+    if not pathlib.Path(path).is_file():
+        raise FileNotFoundError(f"no such model file: {path}")
+    try:
+        trained = load_scenario_config(path) or {}
+    except Exception as error:  # a file that is not an SB3 zip
+        raise ValueError(f"{path} is not an SB3 model zip ({error})") from None
+    env_name = trained.get("env") or args.env
+    if env_name is None:
+        raise ValueError(f"{path} does not record its scenario: pass --env")
+    if args.env and trained.get("env") and args.env != trained["env"]:
+        raise ValueError(f"{path} was trained on {trained['env']}, not {args.env}")
+    env_kwargs = dict(trained.get("env_kwargs", {}))
+    env_kwargs.update(team_overrides(args, env_name))
+    env = make_vec_env(env_name, 1, **env_kwargs)
+    model = MACDPPO.load(path, env=env, device="cpu", trusted=args.trust_model)
+    return model, env_name, env_kwargs
+
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    parser = evaluate_parser()
+    args = parser.parse_args(argv)
+    set_threads(args.threads)
+    try:
+        check_outputs(args)
+        if args.sweep:
+            refuse_unused(
+                parser, args, "with --sweep (it evaluates each cell's chosen model as trained)", EVALUATE_SWEEP_FLAGS
+            )
+            return sweep_evaluation(args)
+        refuse_unused(parser, args, "to model zips (it is a --sweep flag)", dests(parser) - {"sweep"})
+        paths, loaded = load_models(args)
+        curves = {model_label(path): read_evaluations(path) for path in args.models} if args.plot else {}
+        results = {path: evaluate_model(path, *loaded[path], args) for path in paths}
+    except (ValueError, FileNotFoundError, MissingExtraError) as error:
+        parser.error(str(error))
+    rows = [results[p] for p in paths]
+    table = results_table(rows, results[args.baseline] if args.baseline else None, fmt=args.format)
+    print(table)
+    if args.out:
+        text = json.dumps([r.to_json() for r in rows], indent=1) if args.format == "json" else table + "\n"
+        pathlib.Path(args.out).write_text(text)
+    draw(args, *loaded[paths[0]], curves)
+    return 0
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Every output file and the extras it needs, checked before the evaluation runs, so a typo costs nothing."""
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.out and not pathlib.Path(args.out).resolve().parent.is_dir():
+        raise ValueError(f"--out: folder {pathlib.Path(args.out).parent} does not exist")
+    if args.plot:
+        check_output(args.plot, FIGURE_SUFFIXES, "--plot")
+    if args.plot or args.attention:
+        require("matplotlib", "viz")
+    if args.render:
+        check_output(args.render, VIDEO_SUFFIXES, "--render")
+        if pathlib.Path(args.render).suffix.lower() == ".mp4":
+            require("imageio.v2", "viz")
+            require("imageio_ffmpeg", "viz")
+    if args.attention:
+        check_output(args.attention, FIGURE_SUFFIXES, "--attention")
+
+
+def load_models(args: argparse.Namespace) -> tuple[list[str], dict[str, tuple[Any, str, dict[str, Any]]]]:
+    """The models to evaluate (``--baseline`` added if it is not one of them), each with its scenario; checks
+    that ``--agent`` exists in the first model's team and that a baseline shares the models' scenario."""
+    if not args.models:
+        raise ValueError("pass model zips to evaluate, or --sweep DIR")
+    paths = list(args.models)
+    if args.baseline and args.baseline not in paths:
+        paths.append(args.baseline)
+    loaded = {path: load_for_evaluation(path, args) for path in paths}
+    _, first_env, first_kwargs = loaded[paths[0]]
+    n_agents = make_team_size(first_env, first_kwargs)
+    if args.attention and not 0 <= args.agent < n_agents:
+        raise ValueError(f"--agent must be in 0..{n_agents - 1} for a team of {n_agents}, got {args.agent}")
+    mismatch = [p for p in paths if loaded[p][1] != first_env]
+    if mismatch and args.baseline:
+        raise ValueError(f"--baseline compares models of one scenario, but {mismatch[0]} is not {first_env}")
+    return paths, loaded
+
+
+def evaluate_model(path: str, model: Any, env_name: str, env_kwargs: dict[str, Any], args: argparse.Namespace) -> Any:
+    """``--episodes`` episodes of one model on seeds ``--seed + k`` (``EpisodeResults``, with where it came from)."""
+    result = run_episodes(model, env_name, env_kwargs, args.episodes, seed=args.seed, deterministic=not args.stochastic,
+                          name=model_label(path), edges=args.edges)  # fmt: skip
+    result.extra = {"model": path, "env": env_name, "env_kwargs": env_kwargs, "seed": args.seed}
+    return result
+
+
+def draw(args: argparse.Namespace, model: Any, env_name: str, env_kwargs: dict[str, Any], curves: dict) -> None:
+    """``--render``, ``--attention`` (the first model) and ``--plot`` (every model's learning curves)."""
+    deterministic = not args.stochastic
+    if args.render:
+        record_episode(model, env_name, env_kwargs, args.render, seed=args.seed, deterministic=deterministic,
+                       show_comm_range=args.show_comm_range)  # fmt: skip
+        print(f"wrote {args.render}")
+    if args.attention:
+        attention_plot(model, env_name, env_kwargs, args.attention, agent=args.agent, seed=args.seed,
+                       deterministic=deterministic)  # fmt: skip
+        print(f"wrote {args.attention}")
+    if args.plot:
+        learning_curves_plot(curves, args.plot)
+        print(f"wrote {args.plot}")
+
+
+def sweep_evaluation(args: argparse.Namespace) -> int:
+    """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves
+    (``--out`` and ``--plot`` are checked by :func:`evaluate_main`)."""
+    from sb3_macd import sweeps
+
+    if args.models:
+        raise ValueError("--sweep evaluates the sweep's own models: pass no model zips with it")
+    sweeps.read_cells(args.sweep)  # not a sweep folder: fail before any work
+    table = sweeps.sweep_tables(args.sweep, args.episodes, args.seed, args.format)
+    print(table)
+    if args.out:
+        pathlib.Path(args.out).write_text(table + "\n")
+    if args.plot:
+        sweeps.sweep_curves_plot(args.sweep, args.plot)
+        print(f"wrote {args.plot}")
+    return 0

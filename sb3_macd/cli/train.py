@@ -1,0 +1,258 @@
+"""``train.py`` / ``sb3-macd-train``: one run, or a grid (``--sweep``) or a search (``--tune``) on Ray."""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shlex
+from typing import Any
+
+from sb3_macd.cli.common import (
+    GRID_FLAGS,
+    TEAM_FLAGS,
+    TRAIN_MODES,
+    OneLineErrorParser,
+    add_team_flags,
+    dests,
+    positive_count,
+    positive_int,
+    refuse_unused,
+    team_overrides,
+)
+from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.runs import RunDir
+from sb3_macd.seeds import check_training_seed
+
+
+def train_parser() -> argparse.ArgumentParser:
+    p = OneLineErrorParser(
+        description="Train MACD-RL (or a baseline) with MACDPPO. With no argument: MACD-RL on cooperative "
+        "navigation, N=6, from sb3_macd/configs/navigation_macd.yaml.",
+    )
+    p.add_argument("--env", choices=["navigation", "predator_prey"], help="scenario (default: the config's, or navigation)")
+    add_team_flags(p)
+    p.add_argument(
+        "--method", choices=["macd", "transfer", "full", "none"], help="macd = MACD-RL, transfer = TRANSFER baseline"
+    )
+    p.add_argument("--timesteps", type=positive_count, help="total environment steps (team steps)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--n-envs", type=positive_int, help="teams stepped together")
+    p.add_argument("--config", help="YAML config (default: sb3_macd/configs/<env>_<method>.yaml)")
+    p.add_argument("--out", help="run folder (default: runs/<env>_<team>_<method>_s<seed>)")
+    p.add_argument("--resume", help="checkpoint to continue (timesteps, optimizer, schedules, curriculum stage)")
+    p.add_argument("--init-from", help="model to warm-start from (any team size)")
+    p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
+    p.add_argument("--threads", type=positive_int, help="torch threads (default: min(2, cores))")
+    p.add_argument("--overwrite", action="store_true", help="replace a run already in the --out folder")
+    p.add_argument("--eval-freq", type=positive_int, help="evaluate every this many steps (default: the config's)")
+    p.add_argument("--eval-episodes", type=positive_int, help="episodes per evaluation during training")
+    p.add_argument("--save-freq", type=positive_int, help="write a checkpoint every this many steps (config: checkpoint_freq)")
+    p.add_argument("--stop-success", type=float, help="end once evaluation success at the last stage reaches this")
+    p.add_argument("--max-minutes", type=float, help="end once this many minutes of wall-clock produced the model")
+    p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
+    p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
+    p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
+    p.add_argument("--seeds", type=int, nargs="+", help="train one run per seed, one after the other (overrides --seed)")
+    p.add_argument(
+        "--trust-model", action="store_true", help="load --resume/--init-from with SB3's unpickling (see README, Security)"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    grid = p.add_argument_group("experiment grids and hyperparameter search on Ray Tune (see README, Sweeps)")
+    grid.add_argument(
+        "--sweep", metavar="SPEC.yaml", help="train every cell of a sweep spec (e.g. sb3_macd/sweeps/paper.yaml)"
+    )
+    grid.add_argument(
+        "--tune", metavar="SPACE.yaml", help="hyperparameter search (Optuna + ASHA), e.g. sb3_macd/sweeps/tune_navigation.yaml"
+    )
+    grid.add_argument("--trials", type=positive_int, help="--tune: number of trials (default 16)")
+    grid.add_argument("--workers", type=positive_int, help="trials at once (default 1; torch threads split between them)")
+    grid.add_argument("--address", metavar="HOST:PORT", help="join a running Ray cluster instead of starting one here")
+    return p
+
+
+def grid_main(args: argparse.Namespace) -> int:
+    """``train.py --sweep`` and ``train.py --tune``."""
+    from sb3_macd import sweeps
+
+    if args.sweep and args.tune:
+        raise ValueError("pass one of --sweep and --tune")
+    mode = "--sweep" if args.sweep else "--tune"
+    refuse_unused(train_parser(), args, f"with {mode} (the spec says it)", TRAIN_MODES[mode])
+    require("ray.tune", "sweep")
+    if args.tune:
+        require("optuna", "sweep")
+    workers = args.workers or 1
+    if args.sweep:
+        spec, cells = sweeps.load_sweep(args.sweep, args.out)  # a bad spec fails here, before Ray starts
+        print(f"sweep {spec['name']}: {len(cells)} trials -> {cells[0].run_dir.parent} ({workers} at a time)")
+        options = {"device": args.device, "verbose": args.verbose, "trusted": args.trust_model}
+        status = sweeps.run_sweep(args.sweep, args.out, workers, args.address, args.threads, options)
+        failed = {k: v for k, v in status.items() if v not in ("done", "not finished")}
+        unfinished = [k for k, v in status.items() if v == "not finished"]
+        print(f"{list(status.values()).count('done')} of {len(status)} cells done")
+        for cell_id, error in failed.items():
+            print(f"failed: {cell_id}: {error}")
+        if unfinished:
+            print(f"not finished: {' '.join(unfinished)}; resume with the same command")
+        print(f"tables: python evaluate.py --sweep {cells[0].run_dir.parent}")
+        return 1 if failed or unfinished else 0
+    for best in sweeps.run_search(args.tune, args.trials or 16, args.out, workers, args.address, args.threads):
+        print(f"best config: {best}\ntrain it with: python train.py --config {best}")
+    return 0
+
+
+def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
+    """``["max_steps=30", "arena_size=1.5"]`` -> ``{"max_steps": 30, "arena_size": 1.5}`` (values read as YAML)."""
+    import yaml
+
+    kwargs: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--env-kwargs takes KEY=VALUE pairs, got {pair!r}")
+        try:
+            kwargs[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f"--env-kwargs {key}: cannot read the value {value!r}") from None
+    return kwargs
+
+
+def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
+    from sb3_macd.training import load_config
+
+    if args.resume and not pathlib.Path(args.resume).is_file():
+        raise FileNotFoundError(f"no such model file: {args.resume}")
+    if args.resume and not args.config:
+        from sb3_macd.runs import checkpoint_run_dir
+
+        found = checkpoint_run_dir(args.resume) / "config.yaml"
+        if not found.is_file():
+            raise ValueError(f"no config.yaml in {found.parent} for --resume {args.resume}: pass --config with its config")
+        args.config = str(found)
+    config = load_config(args.config, env=args.env or "navigation", method=args.method or "macd")
+    if args.config and args.env and args.env != config["env"]:
+        raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
+    if args.method:
+        config["method"] = args.method
+    team = team_overrides(args, config["env"])
+    extra = parse_env_kwargs(args.env_kwargs)
+    if set(extra) & set(TEAM_FLAGS):
+        flags = ", ".join(TEAM_FLAGS[k] for k in sorted(set(extra) & set(TEAM_FLAGS)))
+        raise ValueError(f"set team sizes with {flags}, not --env-kwargs")
+    config["env_kwargs"].update(extra)
+    config["env_kwargs"].update(team)
+    if team and not args.curriculum:
+        config["curriculum"] = None  # an explicit team size wins over the config's curriculum
+    for flag, key, cast in (
+        ("timesteps", "total_timesteps", int),
+        ("seed", "seed", int),
+        ("n_envs", "n_envs", int),
+        ("eval_freq", "eval_freq", int),
+        ("eval_episodes", "eval_episodes", int),
+        ("save_freq", "checkpoint_freq", int),
+        ("stop_success", "stop_success", float),
+        ("max_minutes", "max_minutes", float),
+    ):
+        if getattr(args, flag) is not None:
+            config[key] = cast(getattr(args, flag))
+    if args.curriculum:
+        try:
+            config["curriculum"] = [int(n) for n in args.curriculum.split(",")]
+        except ValueError:
+            raise ValueError(
+                f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
+            ) from None
+    if args.threads:
+        config["torch_threads"] = args.threads
+    return config
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    from sb3_macd.envs import make_scenario
+    from sb3_macd.training import TrainingInterrupted, run_name, train, validate_config
+
+    parser = train_parser()
+    args = parser.parse_args(argv)
+    if args.sweep or args.tune:
+        try:
+            return grid_main(args)
+        except (ValueError, FileNotFoundError, MissingExtraError) as error:
+            parser.error(str(error))
+    try:
+        refuse_unused(parser, args, "to a single run (it is a --sweep / --tune flag)", dests(parser) - GRID_FLAGS)
+        config = validate_config(resolve_train_config(args))
+        make_scenario(config["env"], n_envs=1, **config["env_kwargs"])  # bad scenario arguments fail here, at once
+        for path in (args.resume, args.init_from):
+            if path and not pathlib.Path(path).is_file():
+                raise FileNotFoundError(f"no such model file: {path}")
+        if args.resume and args.init_from:
+            raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
+        if args.seeds and args.resume:
+            raise ValueError("--seeds starts new runs; resume one run at a time with --resume")
+        seeds = args.seeds or [config["seed"]]
+        runs = []
+        for seed in seeds:
+            check_training_seed(seed, config["n_envs"])
+            run_config = {**config, "seed": int(seed)}
+            if args.out:
+                out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
+            elif args.resume:
+                from sb3_macd.runs import checkpoint_run_dir
+
+                out = checkpoint_run_dir(args.resume)  # a resume continues in the checkpoint's own run folder
+                if not RunDir(out).is_run():
+                    raise ValueError(f"{out} is not a run folder (no run.json or config.yaml): pass --out for the resumed run")
+            else:
+                out = pathlib.Path("runs") / run_name(run_config)
+            runs.append((run_config, out))
+        for run_config, run_dir in runs:
+            sizes = run_config["curriculum"]
+            team = f"curriculum {' -> '.join(map(str, sizes))}" if sizes else str(run_config["env_kwargs"])
+            what = f"{run_config['method']} on {run_config['env']} ({team}), seed {run_config['seed']}"
+            print(f"training {what} for {run_config['total_timesteps']:,} steps -> {run_dir}")
+            final = train(
+                run_config,
+                run_dir,
+                resume=args.resume,
+                init_from=args.init_from,
+                progress=not args.no_progress,
+                device=args.device,
+                verbose=args.verbose,
+                trusted=args.trust_model,
+                overwrite=args.overwrite,
+            )
+            print_training_summary(final)
+    except TrainingInterrupted as stop:
+        print(f"resume with: python train.py --resume {shlex.quote(str(stop.checkpoint))}")
+        return 130
+    except (ValueError, FileNotFoundError) as error:
+        parser.error(str(error))
+    return 0
+
+
+def print_training_summary(final: pathlib.Path) -> None:
+    """What the user needs at the end of a run: the team size reached, the final evaluation, what to run next."""
+    run_dir = final.parent
+    record = RunDir(run_dir).training()
+    last = record.get("final_evaluation")
+    if record.get("stopped_by") == "max_minutes":
+        print(f"note: stopped after max_minutes, at team size {record['team_size']}")
+    elif record.get("curriculum_incomplete"):
+        print(
+            f"note: the curriculum stopped at team size {record['team_size']} (success "
+            f"{record['curriculum_threshold']:.0%} not reached); the model is trained for that size"
+        )
+    if last:
+        print(
+            f"final evaluation ({last['episodes']} validation episodes, team size {record['team_size']}): "
+            f"success {100 * last['success']:.0f}%, steps {last['steps']:.1f}, reward {last['reward']:.3f}"
+        )
+    print(f"saved {final} after {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min")
+    best = run_dir / "best_model.zip"
+    if best.is_file():
+        print(f"best by evaluation success: {best}")
+    print(f"model card: {run_dir / 'README.md'}")
+    print(f"evaluate with: python evaluate.py {final}")
+
+
+# -- evaluate.py ------------------------------------------------------------------------------------
