@@ -132,7 +132,6 @@ def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: 
 
 def load_sweep(path: str | os.PathLike, root: str | os.PathLike | None = None) -> tuple[dict, list[Cell]]:
     """Read and check a sweep spec; return it and its cells in dependency order. Raises :class:`SpecError`."""
-
     path = pathlib.Path(path)
     spec = read_yaml(path, "sweep spec")
     check_keys(spec, SPEC_KEYS, str(path))
@@ -141,14 +140,41 @@ def load_sweep(path: str | os.PathLike, root: str | os.PathLike | None = None) -
         raise SpecError(f"{path}: name must be a folder name, got {name!r}")
     root = pathlib.Path(root) if root is not None else pathlib.Path("runs") / "sweeps" / name
     methods, seeds = _methods_and_seeds(spec, str(path), ["macd", "transfer"], [0])
+    by_name = _expand_cells(spec, path)
+    _check_sources(by_name, methods)
+    cells = [
+        cell
+        for cell_name in _dependency_order(by_name, path)
+        for cell in _trials(by_name, cell_name, methods, seeds, path, root)
+    ]
+    # a cell is a stage of a chain (not a table row) when a cell of the same team size warm-starts from it
+    ids = set()
+    for cell in cells:
+        if cell.depends_on is not None and cell.depends_on not in ids:
+            source = by_name[cell.name]["init_from"]
+            where = by_name[cell.name]["_where"]
+            raise SpecError(f"{where}: init_from {source} has no run for method {cell.method}, seed {cell.seed}")
+        ids.add(cell.id)
+    for cell in cells:
+        explicit = by_name[cell.name].get("table")
+        stage = any(o.depends_on == cell.id and o.team == cell.team for o in cells)
+        cell.table = bool(explicit) if explicit is not None else not stage
+    spec = {**spec, "name": name, "methods": methods, "seeds": seeds}
+    spec.setdefault("pick_episodes", 300)
+    if not isinstance(spec["pick_episodes"], int) or spec["pick_episodes"] < 1:
+        raise SpecError(f"{path}: pick_episodes must be a whole number >= 1")
+    return spec, cells
+
+
+def _expand_cells(spec: dict[str, Any], path: pathlib.Path) -> dict[str, dict[str, Any]]:
+    """The spec's cells over its defaults, one per cell and team size, by name (``_where`` says where each is)."""
     defaults = spec.get("defaults") or {}
     if not isinstance(defaults, dict):
         raise SpecError(f"{path}: defaults must be a mapping of cell settings")
     check_keys(defaults, CELL_KEYS - {"name"}, f"{path}: defaults")
     if not isinstance(spec.get("cells"), list) or not spec["cells"]:
         raise SpecError(f"{path}: cells must be a non-empty list")
-
-    expanded: list[dict[str, Any]] = []  # one entry per cell and team size
+    expanded: list[dict[str, Any]] = []
     for index, raw in enumerate(spec["cells"]):
         where = f"{path}: cells[{index}]"
         if not isinstance(raw, dict) or "name" not in raw:
@@ -175,65 +201,50 @@ def load_sweep(path: str | os.PathLike, root: str | os.PathLike | None = None) -
     duplicated = sorted({n for n in names if names.count(n) > 1})
     if duplicated:
         raise SpecError(f"{path}: cell name {duplicated[0]!r} is used twice")
-    by_name = {c["name"]: c for c in expanded}
+    return {c["name"]: c for c in expanded}
 
-    # dependencies: a cell name, else a model file
-    for c in expanded:
+
+def _check_sources(by_name: dict[str, dict[str, Any]], methods: list[str]) -> None:
+    """Every ``init_from`` names a cell of the spec or a model file that exists (for each method)."""
+    for c in by_name.values():
         source = c.get("init_from")
-        if source is None:
+        if source is None or source in by_name:
             continue
         if not isinstance(source, str):
             raise SpecError(f"{c['_where']}: init_from must name a cell or a model file, got {source!r}")
-        if source in by_name:
-            continue
-        if source.endswith(".zip"):
-            for method in c.get("methods", methods):
-                if not pathlib.Path(source.format(method=method)).is_file():
-                    raise SpecError(f"{c['_where']}: init_from file {source.format(method=method)} not found")
-            continue
-        raise SpecError(f"{c['_where']}: init_from {source!r} names no cell; cells: {sorted(by_name)}")
-    order = _dependency_order(by_name, path)
+        if not source.endswith(".zip"):
+            raise SpecError(f"{c['_where']}: init_from {source!r} names no cell; cells: {sorted(by_name)}")
+        for method in c.get("methods", methods):
+            if not pathlib.Path(source.format(method=method)).is_file():
+                raise SpecError(f"{c['_where']}: init_from file {source.format(method=method)} not found")
 
-    cells: list[Cell] = []
-    for cell_name in order:
-        c = by_name[cell_name]
-        cell_methods, cell_seeds = _methods_and_seeds(c, c["_where"], methods, seeds)
-        for method in cell_methods:
-            for seed in cell_seeds:
-                config = resolve_cell_config(c, method, seed, path.parent, c["_where"])
-                try:
-                    make_scenario(config["env"], n_envs=1, **config["env_kwargs"])
-                except (TypeError, ValueError) as error:
-                    raise SpecError(f"{c['_where']}: {error}") from None
-                cell_id = f"{cell_name}_{method}_s{seed}"
-                source = c.get("init_from")
-                depends = f"{source}_{method}_s{seed}" if source in by_name else None
-                if depends is not None and depends not in {x.id for x in cells}:
-                    raise SpecError(f"{c['_where']}: init_from {source} has no run for method {method}, seed {seed}")
-                label = team_label(config["env"], c["team"], c["_where"])[0] if "team" in c else _config_team(config)
-                cells.append(
-                    Cell(
-                        cell_id,
-                        cell_name,
-                        method,
-                        int(seed),
-                        config,
-                        root / cell_id,
-                        label,
-                        depends,
-                        source.format(method=method) if source and depends is None else None,
-                    )  # fmt: skip
-                )
-    # a cell is a stage of a chain (not a table row) when a cell of the same team size warm-starts from it
-    for cell in cells:
-        explicit = by_name[cell.name].get("table")
-        stage = any(o.depends_on == cell.id and o.team == cell.team for o in cells)
-        cell.table = bool(explicit) if explicit is not None else not stage
-    spec = {**spec, "name": name, "methods": methods, "seeds": seeds}
-    spec.setdefault("pick_episodes", 300)
-    if not isinstance(spec["pick_episodes"], int) or spec["pick_episodes"] < 1:
-        raise SpecError(f"{path}: pick_episodes must be a whole number >= 1")
-    return spec, cells
+
+def _trials(
+    by_name: dict[str, dict[str, Any]],
+    cell_name: str,
+    methods: list[str],
+    seeds: list[int],
+    path: pathlib.Path,
+    root: pathlib.Path,
+) -> list[Cell]:
+    """The trials of one cell: one per method and seed, with resolved and checked configs."""
+    c = by_name[cell_name]
+    cell_methods, cell_seeds = _methods_and_seeds(c, c["_where"], methods, seeds)
+    source = c.get("init_from")
+    trials = []
+    for method in cell_methods:
+        for seed in cell_seeds:
+            config = resolve_cell_config(c, method, seed, path.parent, c["_where"])
+            try:
+                make_scenario(config["env"], n_envs=1, **config["env_kwargs"])
+            except (TypeError, ValueError) as error:
+                raise SpecError(f"{c['_where']}: {error}") from None
+            cell_id = f"{cell_name}_{method}_s{seed}"
+            depends = f"{source}_{method}_s{seed}" if source in by_name else None
+            label = team_label(config["env"], c["team"], c["_where"])[0] if "team" in c else _config_team(config)
+            init_file = source.format(method=method) if source and depends is None else None
+            trials.append(Cell(cell_id, cell_name, method, int(seed), config, root / cell_id, label, depends, init_file))
+    return trials
 
 
 def _config_team(config: dict[str, Any]) -> str:
