@@ -96,61 +96,71 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
     for e in entries:
         groups.setdefault((e["env"], e["team"], e["method"]), []).append(e["result"])
     methods = list(dict.fromkeys(e["method"] for e in entries))
-    columns = ("success", "steps", "reward", "messages")
     payload: dict[str, list[dict[str, Any]]] = {}
     for env in TABLES:
-        rows = []
-        for team in sorted({e["team"] for e in entries if e["env"] == env}, key=scenario_class(env).team_order):
-            row: dict[str, Any] = {"team": team}
-            pooled = {}
-            for method in methods:
-                runs = groups.get((env, team, method), [])
-                row[f"{method} seeds"] = len(runs)
-                for metric in columns:
-                    per_seed = [float(getattr(r, metric).mean()) * (100 if metric == "success" else 1) for r in runs]
-                    row[f"{method} {metric}"] = float(np.mean(per_seed)) if per_seed else None
-                    row[f"{method} {metric} std"] = float(np.std(per_seed)) if len(per_seed) > 1 else None
-                if runs:
-                    pooled[method] = {m: np.concatenate([getattr(r, m) for r in runs]) for m in METRICS}
-            for method in methods:
-                if method != BASELINE and method in pooled and BASELINE in pooled:
-                    row[f"{method} vs {BASELINE}"] = " ".join(
-                        welch_mark(pooled[method][m], pooled[BASELINE][m], HIGHER_IS_BETTER[m]) for m in METRICS
-                    )
-            rows.append(row)
-        if rows:
-            payload[env] = rows
-    out = []
-    for env, rows in payload.items():
-        header = list(dict.fromkeys(k for row in rows for k in row))
-        if fmt == "csv":
-            buffer = io.StringIO()
-            buffer.write(f"# {TABLES[env]}\n")
-            writer = csv.DictWriter(buffer, fieldnames=header)
-            writer.writeheader()
-            writer.writerows(rows)
-            out.append(buffer.getvalue())
-            continue
-        shown = ["N" if env == "navigation" else "predators v preys"]
+        teams = sorted({e["team"] for e in entries if e["env"] == env}, key=scenario_class(env).team_order)
+        if teams:
+            payload[env] = [_table_row(team, {m: groups.get((env, team, m), []) for m in methods}) for team in teams]
+    if fmt == "csv":
+        return payload, "".join(_csv_table(env, rows) for env, rows in payload.items())
+    return payload, "\n\n".join(_markdown_table(env, rows, methods, titles) for env, rows in payload.items())
+
+
+COLUMNS = ("success", "steps", "reward", "messages")
+#: the methods as the tables name them
+LABELS = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all", "none": "no communication"}
+
+
+def _table_row(team: str, runs_of: dict[str, list]) -> dict[str, Any]:
+    """One team's row: per method the mean (and std over seeds) of each column, and the marks against TRANSFER."""
+    row: dict[str, Any] = {"team": team}
+    pooled = {}
+    for method, runs in runs_of.items():
+        row[f"{method} seeds"] = len(runs)
+        for metric in COLUMNS:
+            per_seed = [float(getattr(r, metric).mean()) * (100 if metric == "success" else 1) for r in runs]
+            row[f"{method} {metric}"] = float(np.mean(per_seed)) if per_seed else None
+            row[f"{method} {metric} std"] = float(np.std(per_seed)) if len(per_seed) > 1 else None
+        if runs:
+            pooled[method] = {m: np.concatenate([getattr(r, m) for r in runs]) for m in METRICS}
+    for method in runs_of:
+        if method != BASELINE and method in pooled and BASELINE in pooled:
+            row[f"{method} vs {BASELINE}"] = " ".join(
+                welch_mark(pooled[method][m], pooled[BASELINE][m], HIGHER_IS_BETTER[m]) for m in METRICS
+            )
+    return row
+
+
+def _csv_table(env: str, rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    buffer.write(f"# {TABLES[env]}\n")
+    writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for row in rows for k in row)))
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], titles: bool) -> str:
+    header = list(dict.fromkeys(k for row in rows for k in row))
+    shown = ["N" if env == "navigation" else "predators v preys"]
+    for method in methods:
+        label = LABELS.get(method, method)
+        shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
+    marks = [k for k in header if k.endswith(f"vs {BASELINE}")]
+    shown += [f"{LABELS.get(k.split(' vs ')[0], k.split(' vs ')[0])} vs {LABELS[BASELINE]}" for k in marks]
+    lines = [f"**{TABLES[env]}**", ""] if titles else []
+    lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
+    for row in rows:
+        cells_out = [row["team"]]
         for method in methods:
-            label = {"macd": "MACD-RL", "transfer": "TRANSFER"}.get(method, method)
-            shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
-        marks = [k for k in header if k.endswith(f"vs {BASELINE}")]
-        shown += [k.replace("macd", "MACD-RL").replace(BASELINE, "TRANSFER") for k in marks]
-        lines = [f"**{TABLES[env]}**", ""] if titles else []
-        lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
-        for row in rows:
-            cells_out = [row["team"]]
-            for method in methods:
-                for metric in columns:
-                    value, std = row[f"{method} {metric}"], row[f"{method} {metric} std"]
-                    digits = {"success": 1, "reward": 3}.get(metric, 2)
-                    text = "-" if value is None else f"{value:.{digits}f}"
-                    cells_out.append(text + (f" ± {std:.{digits}f}" if std is not None else ""))
-            cells_out += [row.get(k, "") for k in marks]
-            lines.append("| " + " | ".join(cells_out) + " |")
-        out.append("\n".join(lines))
-    return payload, ("" if fmt == "csv" else "\n\n").join(out)
+            for metric in COLUMNS:
+                value, std = row[f"{method} {metric}"], row[f"{method} {metric} std"]
+                digits = {"success": 1, "reward": 3}.get(metric, 2)
+                text = "-" if value is None else f"{value:.{digits}f}"
+                cells_out.append(text + (f" ± {std:.{digits}f}" if std is not None else ""))
+        cells_out += [row.get(k, "") for k in marks]
+        lines.append("| " + " | ".join(cells_out) + " |")
+    return "\n".join(lines)
 
 
 def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
