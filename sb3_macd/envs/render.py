@@ -71,7 +71,6 @@ def render_frame(
     :param legend: add the legend strip under the arena (episode videos and figures do; env.render() does not)
     :param highlight: an agent to ring (the focus agent of an attention plot)
     """
-    w = scenario.world
     half = 1.5 * scenario.arena_size
     scale = size / (2 * half)
 
@@ -82,25 +81,41 @@ def render_frame(
     draw = ImageDraw.Draw(image)
     a = scenario.arena_size
     draw.rectangle([px(np.array([-a, a])), px(np.array([a, -a]))], outline=(210, 210, 210))
-    n = scenario.n_agents
-    pos = w.pos[env_index]
-    active = w.active[env_index]
-    for i in range(n):
-        x, y = px(pos[i])
-        if show_detection:
-            r = scenario.detection_range * scale
-            draw.ellipse([x - r, y - r, x + r, y + r], outline=_DETECTION)
-        if show_comm_range:
-            r = scenario.comm_range * scale
-            draw.ellipse([x - r, y - r, x + r, y + r], outline=_COMM_RANGE)
-
-    predator = scenario.name == "predator_prey"
-    label_font = _font(max(10, int(size / 40)))
+    _draw_ranges(draw, scenario, env_index, px, scale, show_detection, show_comm_range)
     # Landmarks, preys and obstacles first, then the edges, then the agents on top.
-    for e in range(n, w.n_entities):
-        if not active[e]:
+    _draw_entities(draw, scenario, env_index, px, scale)
+    _draw_edges(draw, scenario, env_index, px, kept_edges)
+    _draw_agents(draw, scenario, env_index, px, scale, _font(max(10, int(size / 40))), highlight)
+    header = _font(max(12, int(size / 30)))
+    draw.text((8, 6), f"step {int(scenario.t[env_index])}", fill=(0, 0, 0), font=header)
+    if success:
+        draw.rectangle([size - 108, 4, size - 6, 30], fill=_SUCCESS)
+        draw.text((size - 57, 17), "success", fill=(255, 255, 255), font=header, anchor="mm")
+    if legend:
+        _draw_legend(draw, size, scenario.name == "predator_prey")
+    return np.asarray(image)
+
+
+def _draw_ranges(draw: ImageDraw.ImageDraw, scenario: Scenario, b: int, px, scale: float, detection: bool, comm: bool) -> None:
+    """Each agent's detection range and communication range, as asked."""
+    for i in range(scenario.n_agents):
+        x, y = px(scenario.world.pos[b, i])
+        for shown, radius, colour in (
+            (detection, scenario.detection_range, _DETECTION),
+            (comm, scenario.comm_range, _COMM_RANGE),
+        ):
+            if shown:
+                r = radius * scale
+                draw.ellipse([x - r, y - r, x + r, y + r], outline=colour)
+
+
+def _draw_entities(draw: ImageDraw.ImageDraw, scenario: Scenario, b: int, px, scale: float) -> None:
+    """Landmarks (squares), or preys and obstacles (discs), of env ``b``."""
+    w, predator = scenario.world, scenario.name == "predator_prey"
+    for e in range(scenario.n_agents, w.n_entities):
+        if not w.active[b, e]:
             continue
-        x, y = px(pos[e])
+        x, y = px(w.pos[b, e])
         r = max(float(w.size[e] * scale), 3.0)
         if predator and w.movable[e]:
             draw.ellipse([x - r, y - r, x + r, y + r], fill=_PREY, outline=(20, 90, 30), width=2)
@@ -108,35 +123,35 @@ def render_frame(
             draw.ellipse([x - r, y - r, x + r, y + r], fill=_OBSTACLE)
         else:
             draw.rectangle([x - r, y - r, x + r, y + r], fill=_LANDMARK)
-    comm = scenario.communication(np.array([env_index]))[0]
+
+
+def _draw_edges(draw: ImageDraw.ImageDraw, scenario: Scenario, b: int, px, kept_edges: np.ndarray | None) -> None:
+    """Every in-range pair: bold when kept (either direction; all when ``kept_edges`` is None), dashed when dropped."""
+    pos, n = scenario.world.pos[b], scenario.n_agents
+    comm = scenario.communication(np.array([b]))[0]
     for i in range(n):
         for j in range(i + 1, n):
             if not comm[i, j]:
                 continue
-            kept = kept_edges is None or bool(kept_edges[i, j] or kept_edges[j, i])
-            if kept:
+            if kept_edges is None or bool(kept_edges[i, j] or kept_edges[j, i]):
                 draw.line([px(pos[i]), px(pos[j])], fill=_KEPT, width=4)
             else:
                 _dashed_line(draw, px(pos[i]), px(pos[j]), fill=_DROPPED, width=2)
 
-    for i in range(n):
-        if not active[i]:
+
+def _draw_agents(draw: ImageDraw.ImageDraw, scenario: Scenario, b: int, px, scale: float, font, highlight: int | None) -> None:
+    """The learning agents on top, numbered; ``highlight`` ringed."""
+    w = scenario.world
+    fill = _PREDATOR if scenario.name == "predator_prey" else _AGENT
+    for i in range(scenario.n_agents):
+        if not w.active[b, i]:
             continue
-        x, y = px(pos[i])
+        x, y = px(w.pos[b, i])
         r = max(float(w.size[i] * scale), 6.0)
-        draw.ellipse([x - r, y - r, x + r, y + r], fill=_PREDATOR if predator else _AGENT, outline=(255, 255, 255), width=1)
+        draw.ellipse([x - r, y - r, x + r, y + r], fill=fill, outline=(255, 255, 255), width=1)
         if highlight == i:
             draw.ellipse([x - r - 5, y - r - 5, x + r + 5, y + r + 5], outline=(0, 0, 0), width=3)
-        draw.text((x, y), str(i), fill=(255, 255, 255), font=label_font, anchor="mm")
-
-    header = _font(max(12, int(size / 30)))
-    draw.text((8, 6), f"step {int(scenario.t[env_index])}", fill=(0, 0, 0), font=header)
-    if success:
-        draw.rectangle([size - 108, 4, size - 6, 30], fill=_SUCCESS)
-        draw.text((size - 57, 17), "success", fill=(255, 255, 255), font=header, anchor="mm")
-    if legend:
-        _draw_legend(draw, size, predator)
-    return np.asarray(image)
+        draw.text((x, y), str(i), fill=(255, 255, 255), font=font, anchor="mm")
 
 
 def _draw_legend(draw: ImageDraw.ImageDraw, size: int, predator: bool) -> None:
