@@ -4,8 +4,8 @@
 # both methods: the package's second stage, navigation_<method>_finetune.yaml (4 epochs, learning rate 3e-4 decaying
 # linearly to 0 over the cell's budget, shared reward). Chosen on validation probes (studies/design_n15_warm,
 # benchmarks/RESULTS.md "design_probe"): warm-starting from N=6 learns at N=15 where 15 minutes from scratch did not
-# (26% against 0% validation success in 20 minutes for TRANSFER); each agent's own matched distance as reward did
-# worse (0%); 2 epochs instead of 4 was level per minute. MACD-RL holds the kept fraction of in-range edges at 0.4
+# (TRANSFER: at best 34% validation success in 20 minutes, against 0%); each agent's own matched distance as reward did
+# worse (6%, then 0%); 2 epochs instead of 4 was about level per minute (30%). MACD-RL holds the kept fraction of in-range edges at 0.4
 # (the issue's target is <= 0.5 at N >= 15; without a budget the warm start kept 0.59).
 #   python train.py --sweep studies/sweeps/table1_current.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1_current
