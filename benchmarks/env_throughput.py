@@ -81,7 +81,7 @@ def main() -> None:
         base = float(np.median(theirs[n]))
         cells = [f"{np.median(ours[(n, b)]):,.0f} ({np.median(ours[(n, b)]) / base:.0f}x)" for b in BATCHES]
         lines.append(f"| {n} | {base:,.0f} | " + " | ".join(cells) + f" | **{np.median(ours[(n, 256)]) / base:.0f}x** |")
-    publish("env_throughput", lines, write=not args.no_write)
+    publish("env_throughput", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -408,9 +408,9 @@ def main() -> None:
         run_cell(scenario, setting, args.timesteps, args.threads)
     if args.report:
         records = load_records()
-        publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write)
+        publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write, check=args.check)
         diagnosis = diagnosis_lines(records) + profile_lines(records) + why_lines(records)
-        publish("filter_diagnosis", diagnosis, write=not args.no_write)
+        publish("filter_diagnosis", diagnosis, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -127,7 +127,7 @@ def main() -> None:
                     f"| {n} | {bsz} | {threads} | {ms['torch']:.2f} | {ms['fused']:.2f} | {ms['torch'] / ms['fused']:.2f}x | "
                     f"{error:.1e} |"
                 )
-    publish("fused_attention", lines, write=not args.no_write)
+    publish("fused_attention", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ import pathlib
 import shutil
 
 import numpy as np
-from results_md import benchmark_parser, machine, read_tensorboard, update_section
+from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section
 
 from sb3_macd.runs import read_jsonl
 from sb3_macd.sweeps import load_sweep
@@ -125,7 +125,9 @@ def main() -> None:
         ]
     )
     print(body)
-    if not args.no_write:
+    if args.check:
+        check_section("n15_probe", body)
+    elif not args.no_write:
         update_section("n15_probe", body)
 
 

@@ -14,7 +14,7 @@ are the environment's. Writes the "Navigation: the full-information limit" secti
 from __future__ import annotations
 
 import numpy as np
-from results_md import benchmark_parser, machine, update_section
+from results_md import benchmark_parser, check_section, machine, update_section
 from scipy.optimize import linear_sum_assignment
 
 from sb3_macd.envs import make_scenario
@@ -79,7 +79,9 @@ def main() -> None:
         )
         print(lines[-1])
     body = "\n".join(lines)
-    if not args.no_write:
+    if args.check:
+        check_section("oracle", body)
+    elif not args.no_write:
         update_section("oracle", body)
     print(body)
 

@@ -109,7 +109,7 @@ def main() -> None:
         f"log-probabilities once per update). Verdict: {verdict}.",
     ]
     section = "ratio_mode" if args.n_agents == 6 else f"ratio_mode_n{args.n_agents}"
-    publish(section, lines, write=not args.no_write)
+    publish(section, lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

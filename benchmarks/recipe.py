@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import pathlib
 
-from results_md import benchmark_parser, machine, read_tensorboard, update_section
+from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section
 
 from sb3_macd.runs import read_jsonl
 from sb3_macd.sweeps import load_sweep
@@ -133,7 +133,9 @@ def main() -> None:
     if args.plot:
         plot(summaries, pathlib.Path(args.plot))
         print(f"plot: {args.plot}")
-    if not args.no_write:
+    if args.check:
+        check_section("recipe", text)
+    elif not args.no_write:
         update_section("recipe", text)
 
 

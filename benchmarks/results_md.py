@@ -64,11 +64,14 @@ def update_section(name: str, body: str) -> None:
     RESULTS.write_text(text)
 
 
-def publish(name: str, lines: list[str], write: bool = True) -> None:
-    """Print a benchmark's section and, unless ``write`` is False, store it in RESULTS.md."""
+def publish(name: str, lines: list[str], write: bool = True, check: bool = False) -> None:
+    """Print a benchmark's section and store it in RESULTS.md, unless ``write`` is False; with ``check``
+    (``--check``) compare it with RESULTS.md instead and exit 1 on a difference (:func:`check_section`)."""
     text = "\n".join(lines)
     print(text)
-    if write:
+    if check:
+        check_section(name, text)
+    elif write:
         update_section(name, text)
 
 

@@ -84,7 +84,7 @@ def main() -> None:
         lines.append(
             f"| {n_agents} ({TEAMS[n_agents]}) | {label} | {median[1]:.2f} | {median[8]:.2f} | {median[1] / median[8]:.2f}x |"
         )
-    publish("set_encoder_buckets", lines, write=not args.no_write)
+    publish("set_encoder_buckets", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

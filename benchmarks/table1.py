@@ -20,7 +20,7 @@ import pathlib
 
 from oracle import PAPER
 from oracle import run as oracle_run
-from results_md import benchmark_parser, machine, update_section
+from results_md import benchmark_parser, check_section, machine, update_section
 
 from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.sweeps import newest_checkpoint, paper_tables
@@ -208,7 +208,9 @@ def main() -> None:
         )
     )
     print(body)
-    if not args.no_write:
+    if args.check:
+        check_section("table1", body)
+    elif not args.no_write:
         update_section("table1", body)
 
 

@@ -19,7 +19,7 @@ import json
 import pathlib
 import shutil
 
-from results_md import benchmark_parser, machine, update_section
+from results_md import benchmark_parser, check_section, machine, update_section
 
 from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.sweeps import paper_tables
@@ -125,7 +125,9 @@ def main() -> None:
         ]
     )
     print(body)
-    if not args.no_write:
+    if args.check:
+        check_section("table2", body)
+    elif not args.no_write:
         update_section("table2", body)
 
 

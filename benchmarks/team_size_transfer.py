@@ -56,7 +56,7 @@ def main() -> None:
             welch_mark(getattr(results["macd"], m), getattr(results["transfer"], m), HIGHER_IS_BETTER[m]) for m in METRICS
         )
         lines.append(f"| {n} | " + " | ".join(cells) + f" | {marks} |")
-    publish("team_size_transfer", lines, write=not args.no_write)
+    publish("team_size_transfer", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

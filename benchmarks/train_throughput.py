@@ -90,7 +90,7 @@ def main() -> None:
             + "".join(f" | {med['mlp'] / med[p]:.2f}x" for p in ("cdn", "cdn-h32", "floor"))
             + " |"
         )
-    publish("train_throughput", lines, write=not args.no_write)
+    publish("train_throughput", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -94,7 +94,7 @@ def main() -> None:
         f"iteration minus MACD-RL's rollout). Without attention and CDN (`none`) the update takes {times['none'][1]:.2f} s, "
         f"with the per-agent networks alone (`floor`) {times['floor'][1]:.2f} s."
     )
-    publish("update_cost", lines, write=not args.no_write)
+    publish("update_cost", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ def main() -> None:
             f"| {step:,} | {a['team_size']} | {100 * a['success']:.0f} | {a['steps']:.1f} "
             f"| {b['team_size']} | {100 * b['success']:.0f} | {b['steps']:.1f} |"
         )
-    publish("width_learning", lines, write=not args.no_write)
+    publish("width_learning", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":
