@@ -25,9 +25,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import torch as th
 from scipy import stats
 
 from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.policies import MACDPolicy
 from sb3_macd.seeds import EVAL_SEED
 
 METRICS = ("success", "steps", "reward")
@@ -152,9 +154,6 @@ def _run_episodes(
 
 def policy_pass(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, Any]:
     """Actions ``(B, N)`` and, for a MACDPolicy, the ``CommOutput`` of the same forward pass (else None)."""
-    import torch as th
-
-    from sb3_macd.policies import MACDPolicy
 
     policy = getattr(model, "policy", None)
     batch = obs["obs"].shape[0]

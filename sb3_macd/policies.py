@@ -26,6 +26,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_macd.envs.vec import joint_spaces
 from sb3_macd.nn.extractor import COMM_MODES, CommOutput, MACDFeaturesExtractor, check_joint_space
 from sb3_macd.nn.heads import CRITICS, AgentHeads, SharedCategoricalDistribution, ValueNorm
 
@@ -236,8 +237,6 @@ class MACDPolicy(ActorCriticPolicy):
         on N), so that SB3's observation checks and reshapes accept that team size."""
         trained = self.observation_space, self.action_space
         if n_agents != trained[0]["obs"].shape[0]:
-            from sb3_macd.envs.vec import joint_spaces
-
             obs_dim, n_actions = trained[0]["obs"].shape[1], int(trained[1].nvec[0])
             self.observation_space, self.action_space = joint_spaces(n_agents, obs_dim, n_actions)
         try:

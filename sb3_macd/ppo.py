@@ -12,14 +12,17 @@ import torch as th
 import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import TensorBoardOutputFormat
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+from torch.utils.tensorboard import SummaryWriter
 
 from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer, per_agent_rewards, reward_scale
 from sb3_macd.communication import CommBudget, edge_statistics, expected_messages, in_range_statistics
 from sb3_macd.policies import MACDPolicy
+from sb3_macd.serialization import read_data, safe_custom_objects
 
 RATIO_MODES = ("agent", "joint")
 
@@ -177,9 +180,6 @@ class MACDPPO(PPO):
     def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
         result = super()._setup_learn(*args, **kwargs)
         if self.tensorboard_purge_step is not None:
-            from stable_baselines3.common.logger import TensorBoardOutputFormat
-            from torch.utils.tensorboard import SummaryWriter
-
             for output in self._logger.output_formats:
                 if isinstance(output, TensorBoardOutputFormat):
                     folder = output.writer.log_dir
@@ -501,7 +501,6 @@ class MACDPPO(PPO):
         depend on N, only on the per-agent observation width D; a model whose D differs from the env's raises a
         ``ValueError`` that says so.
         """
-        from sb3_macd.serialization import read_data, safe_custom_objects
 
         data = read_data(path)
         objects: dict[str, Any] = {} if trusted else safe_custom_objects(path, env, data)

@@ -21,11 +21,16 @@ import io
 import json
 import os
 import pathlib
+import platform
+import shutil
 import signal
+import threading
 import time
 import uuid
 from collections.abc import Iterator
 from typing import Any
+
+import torch as th
 
 from sb3_macd.envs import scenario_class
 from sb3_macd.serialization import (
@@ -167,7 +172,6 @@ def lock_run_dir(run_dir: pathlib.Path) -> Any:
 
 def claim_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overwrite: bool) -> dict[str, Any]:
     """Make ``run_dir`` this run's: empty it when overwriting, clean stale temporary files, write ``run.json``."""
-    import shutil
 
     continuing = resume is not None and checkpoint_run_dir(resume) == run_dir.resolve()
     if overwrite and not continuing and run_dir.is_dir():
@@ -230,9 +234,6 @@ class Segments:
         return self.base_minutes + self.minutes
 
     def update(self, timesteps: int, **extra: Any) -> None:
-        import platform
-
-        import torch as th
 
         self.segment["to_timesteps"] = int(timesteps)
         self.segment["minutes"] = round(self.minutes, 2)
@@ -261,7 +262,6 @@ class StopRequest:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[StopRequest]:
-        import threading
 
         if threading.current_thread() is not threading.main_thread():  # e.g. a Ray Tune trial: Tune stops it
             yield self

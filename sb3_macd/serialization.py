@@ -19,6 +19,13 @@ import zipfile
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.utils import ConstantSchedule
+
+from sb3_macd.buffers import EdgeNoiseRolloutBuffer
+from sb3_macd.envs import SCENARIOS
+from sb3_macd.envs.vec import joint_spaces, make_vec_env
+from sb3_macd.policies import MACDPolicy
 
 
 def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
@@ -56,7 +63,6 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
 def _record_legacy_slots(data: dict[str, Any]) -> None:
     """Models of the first design record no ``obs_layout``: they were trained with that design's few observation
     slots (4 agents and 4 landmarks, ...), which their scenario record then names, so that they still run."""
-    from sb3_macd.envs import SCENARIOS
 
     policy_kwargs, scenario = data.get("policy_kwargs"), data.get("scenario_config")
     if not isinstance(policy_kwargs, dict) or "obs_layout" in policy_kwargs or not isinstance(scenario, dict):
@@ -89,7 +95,6 @@ def is_serialized(value: Any) -> bool:
 
 def _spaces_from_description(data: dict[str, Any]) -> tuple[Any, Any] | None:
     """``(N, D)`` and the action count read from the spaces' readable description, e.g. ``Box(-inf, inf, (6, 36))``."""
-    from sb3_macd.envs.vec import joint_spaces
 
     obs, act = data.get("observation_space"), data.get("action_space")
     if not (isinstance(obs, dict) and isinstance(act, dict)):
@@ -102,7 +107,6 @@ def _spaces_from_description(data: dict[str, Any]) -> tuple[Any, Any] | None:
 
 
 def _constant_schedule(description: Any, default: float) -> Any:
-    from stable_baselines3.common.utils import ConstantSchedule
 
     match = re.search(r"ConstantSchedule\(val=([-+0-9.eE]+)\)", json.dumps(description))
     return ConstantSchedule(float(match.group(1)) if match else default)
@@ -117,9 +121,6 @@ def safe_custom_objects(
     :param data: the zip's :func:`read_data`, when the caller has read it already
     :raises ValueError: for a policy class that is not MACDPolicy, or spaces that cannot be rebuilt
     """
-    from sb3_macd.buffers import EdgeNoiseRolloutBuffer
-    from sb3_macd.envs.vec import make_vec_env
-    from sb3_macd.policies import MACDPolicy
 
     data = read_data(path) if data is None else data
     policy = data.get("policy_class")
@@ -174,7 +175,6 @@ def normalizer_state(normalizer: Any) -> dict[str, Any]:
 
 def normalizer_from_state(state: dict[str, Any], source: str = "normaliser") -> Any:
     """A ``RunningMeanStd`` of the return from :func:`normalizer_state`'s dict; ``ValueError`` if malformed."""
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
 
     try:
         stats = state["ret_rms"]

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from PIL import Image
 
 from sb3_macd.envs import make_scenario
 from sb3_macd.envs.base import Scenario
@@ -100,8 +101,6 @@ def record_episode(
     length = len(frames) - 1
     frames += [frames[-1]] * max(1, int(hold_seconds * fps))
     if path.suffix.lower() == ".gif":
-        from PIL import Image
-
         images = [Image.fromarray(f) for f in frames]
         images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     else:

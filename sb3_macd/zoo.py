@@ -20,6 +20,8 @@ import sys
 import tempfile
 
 from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.ppo import MACDPPO
+from sb3_macd.training import load_scenario_config
 
 HYPERPARAMS = pathlib.Path(__file__).parent / "configs" / "zoo" / "macdppo.yml"
 
@@ -30,7 +32,6 @@ def register_algo() -> None:
         ALGOS = require("rl_zoo3.utils", "zoo").ALGOS
     except MissingExtraError as error:
         raise SystemExit(str(error)) from None
-    from sb3_macd.ppo import MACDPPO
 
     ALGOS["macdppo"] = MACDPPO
 
@@ -45,7 +46,6 @@ def _flag_value(argv: list[str], *names: str) -> str | None:
 def with_recorded_env_kwargs(argv: list[str], model: str) -> list[str]:
     """``argv`` with the scenario arguments the model was trained with (its observation slots, say) added to
     ``--env-kwargs`` where the command line does not set them."""
-    from sb3_macd.training import load_scenario_config
 
     recorded = (load_scenario_config(model) or {}).get("env_kwargs", {})
     if "--env-kwargs" not in argv:

@@ -6,6 +6,8 @@ import argparse
 import os
 from typing import Any
 
+import torch as th
+
 from sb3_macd.envs import scenario_class
 
 TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
@@ -66,7 +68,6 @@ def dests(parser: argparse.ArgumentParser) -> set[str]:
 
 
 def set_threads(threads: int | None) -> None:
-    import torch as th
 
     th.set_num_threads(threads or min(2, os.cpu_count() or 1))
 

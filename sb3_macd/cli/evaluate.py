@@ -7,6 +7,7 @@ import json
 import pathlib
 from typing import Any
 
+from sb3_macd import sweeps
 from sb3_macd.cli.common import (
     EVALUATE_SWEEP_FLAGS,
     OneLineErrorParser,
@@ -18,8 +19,11 @@ from sb3_macd.cli.common import (
     set_threads,
     team_overrides,
 )
+from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.ppo import MACDPPO
+from sb3_macd.training import load_scenario_config
 from sb3_macd.visualize import (
     FIGURE_SUFFIXES,
     VIDEO_SUFFIXES,
@@ -89,9 +93,6 @@ def model_label(path: str) -> str:
 
 def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, dict[str, Any]]:
     """Load a model and work out the scenario to run it on (its own, with the command line's overrides)."""
-    from sb3_macd.envs.vec import make_vec_env
-    from sb3_macd.ppo import MACDPPO
-    from sb3_macd.training import load_scenario_config
 
     if not pathlib.Path(path).is_file():
         raise FileNotFoundError(f"no such model file: {path}")
@@ -203,7 +204,6 @@ def draw(args: argparse.Namespace, model: Any, env_name: str, env_kwargs: dict[s
 def sweep_evaluation(args: argparse.Namespace) -> int:
     """``evaluate.py --sweep DIR``: the tables of every finished cell, and ``--plot`` its learning curves
     (``--out`` and ``--plot`` are checked by :func:`evaluate_main`)."""
-    from sb3_macd import sweeps
 
     if args.models:
         raise ValueError("--sweep evaluates the sweep's own models: pass no model zips with it")

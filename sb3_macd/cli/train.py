@@ -7,6 +7,9 @@ import pathlib
 import shlex
 from typing import Any
 
+import yaml
+
+from sb3_macd import sweeps
 from sb3_macd.cli.common import (
     GRID_FLAGS,
     TEAM_FLAGS,
@@ -19,9 +22,11 @@ from sb3_macd.cli.common import (
     refuse_unused,
     team_overrides,
 )
+from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
-from sb3_macd.runs import RunDir
+from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.seeds import check_training_seed
+from sb3_macd.training import TrainingInterrupted, load_config, run_name, train, validate_config
 
 
 def train_parser() -> argparse.ArgumentParser:
@@ -72,7 +77,6 @@ def train_parser() -> argparse.ArgumentParser:
 
 def grid_main(args: argparse.Namespace) -> int:
     """``train.py --sweep`` and ``train.py --tune``."""
-    from sb3_macd import sweeps
 
     if args.sweep and args.tune:
         raise ValueError("pass one of --sweep and --tune")
@@ -103,7 +107,6 @@ def grid_main(args: argparse.Namespace) -> int:
 
 def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
     """``["max_steps=30", "arena_size=1.5"]`` -> ``{"max_steps": 30, "arena_size": 1.5}`` (values read as YAML)."""
-    import yaml
 
     kwargs: dict[str, Any] = {}
     for pair in pairs or []:
@@ -118,13 +121,10 @@ def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
 
 
 def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
-    from sb3_macd.training import load_config
 
     if args.resume and not pathlib.Path(args.resume).is_file():
         raise FileNotFoundError(f"no such model file: {args.resume}")
     if args.resume and not args.config:
-        from sb3_macd.runs import checkpoint_run_dir
-
         found = checkpoint_run_dir(args.resume) / "config.yaml"
         if not found.is_file():
             raise ValueError(f"no config.yaml in {found.parent} for --resume {args.resume}: pass --config with its config")
@@ -168,8 +168,6 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def train_main(argv: list[str] | None = None) -> int:
-    from sb3_macd.envs import make_scenario
-    from sb3_macd.training import TrainingInterrupted, run_name, train, validate_config
 
     parser = train_parser()
     args = parser.parse_args(argv)
@@ -197,8 +195,6 @@ def train_main(argv: list[str] | None = None) -> int:
             if args.out:
                 out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
             elif args.resume:
-                from sb3_macd.runs import checkpoint_run_dir
-
                 out = checkpoint_run_dir(args.resume)  # a resume continues in the checkpoint's own run folder
                 if not RunDir(out).is_run():
                     raise ValueError(f"{out} is not a run folder (no run.json or config.yaml): pass --out for the resumed run")

@@ -10,6 +10,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_macd.envs import make_scenario
 from sb3_macd.envs.base import Scenario
+from sb3_macd.envs.render import render_frame
 from sb3_macd.envs.world import N_ACTIONS
 
 
@@ -84,7 +85,6 @@ class MultiAgentParallelEnv(ParallelEnv):
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
-        from sb3_macd.envs.render import render_frame
 
         return render_frame(self.scenario, 0)
 

@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, Vec
 
 from sb3_macd.envs import make_scenario
 from sb3_macd.envs.base import Scenario
+from sb3_macd.envs.render import render_frame
 from sb3_macd.envs.world import N_ACTIONS
 
 
@@ -114,7 +115,6 @@ class MultiAgentVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-        from sb3_macd.envs.render import render_frame
 
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs

@@ -9,6 +9,7 @@ import pathlib
 import time
 from typing import Any
 
+import torch as th
 import yaml
 
 from sb3_macd.extras import require
@@ -91,7 +92,6 @@ def apply_params(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]
 
 
 def search_trainable(params: dict[str, Any]) -> None:
-    import torch as th
     from ray import tune
 
     context = tune.get_context()

@@ -17,6 +17,7 @@ from sb3_macd.extras import require
 from sb3_macd.runs import RunDir
 from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE
 from sb3_macd.training import evaluate_saved_model
+from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
 #: the paper's tables, one per scenario, in its order
 TABLES = {name: cls.table_title for name, cls in SCENARIOS.items()}
@@ -170,8 +171,6 @@ def sweep_curves_plot(root: str | os.PathLike, path: str | os.PathLike) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
     path = check_output(path, FIGURE_SUFFIXES, "--plot")
     cells = read_cells(root)

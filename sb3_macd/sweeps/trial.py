@@ -8,6 +8,8 @@ import shutil
 import time
 from typing import Any
 
+import torch as th
+
 from sb3_macd.runs import RunDir, atomic_write, read_run_state
 from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE, FAILED_FILE, Cell
 from sb3_macd.training import choose_model, train
@@ -109,7 +111,6 @@ def _train_and_choose(
 
 def sweep_trainable(params: dict[str, Any]) -> None:
     """The Ray Tune trainable: one cell (Tune passes the cell's JSON form)."""
-    import torch as th
     from ray import tune
 
     cell = Cell(**{**params["cell"], "run_dir": pathlib.Path(params["cell"]["run_dir"])})

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from tqdm.auto import tqdm
 
 from sb3_macd.evaluation import run_episodes
 from sb3_macd.runs import RunDir, Segments, StopRequest, save_checkpoint
@@ -178,7 +179,6 @@ class SuccessProgressBar(BaseCallback):
         self._bar: Any = None
 
     def _on_training_start(self) -> None:
-        from tqdm.auto import tqdm
 
         n = self.model.num_timesteps
         self._bar = tqdm(total=self.total, initial=n, unit="step", dynamic_ncols=True, mininterval=1.0)
