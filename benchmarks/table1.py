@@ -186,7 +186,7 @@ def main() -> None:
             "**Trained at each N** (N=6: the shipped models; N >= 15: `studies/sweeps/table1_shipped.yaml`, a "
             "chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with `navigation_<method>_finetune.yaml`, the "
             "same for both methods; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's model chosen by the "
-            "checkpoint rule of `models/pick.py` on 300 validation episodes; minutes include the N=6 models').",
+            "checkpoint rule of `tools/pick.py` on 300 validation episodes; minutes include the N=6 models').",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",

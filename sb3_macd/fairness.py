@@ -2,7 +2,7 @@
 
 MACD-RL, TRANSFER and the no-communication baseline are compared only when they were trained with the same
 config but for each method's own settings (the filter's and the VAE's, which the others do not have), and with
-the same budget. ``models/ship.py`` refuses a pair that breaks this.
+the same budget. ``tools/ship.py`` refuses a pair that breaks this.
 """
 
 from __future__ import annotations

@@ -246,7 +246,7 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
 def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "models" / "pick.py")
+    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "tools" / "pick.py")
     pick = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pick)
     assert pick._sweep_choice(tmp_path, 300, 8) is None  # not a sweep cell

@@ -189,8 +189,8 @@ def test_welch_marks_on_constructed_samples():
         (["train.py", "--resume", "missing.zip"], "no such model file"),
         (["train.py", "--env", "navigation", "--n-predators", "3"], "does not apply to navigation"),
         (["evaluate.py", "missing.zip"], "no such model file"),
-        (["models/ship.py", "--only", "nope"], "no models/nope.zip"),
-        (["models/pick.py", "runs/missing", "name"], "not a finished run folder"),
+        (["tools/ship.py", "--only", "nope"], "no models/nope.zip"),
+        (["tools/pick.py", "runs/missing", "name"], "not a finished run folder"),
     ],
 )
 def test_bad_arguments_give_one_line_errors(args, message):

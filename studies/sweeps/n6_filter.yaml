@@ -6,7 +6,7 @@
 # model as the shipped stage 3, with today's fine-tune config; the model by the checkpoint rule (300 validation
 # episodes). TRANSFER's recipe does not change (the shipped TRANSFER model had the same stage without a filter).
 #   python train.py --sweep studies/sweeps/n6_filter.yaml --workers 1
-#   python models/pick.py runs/sweeps/n6_filter/stage3_nobudget_macd_s0 <name> --stages <stages 1-2 train.json>
+#   python tools/pick.py runs/sweeps/n6_filter/stage3_nobudget_macd_s0 <name> --stages <stages 1-2 train.json>
 name: n6_filter
 methods: [macd]
 seeds: [0]

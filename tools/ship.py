@@ -1,6 +1,6 @@
 """Evaluate the shipped models and refresh models/*.eval.json and the README's table.
 
-    python models/ship.py [--episodes 100] [--only NAME [NAME ...]]
+    python tools/ship.py [--episodes 100] [--only NAME [NAME ...]]
 
 Each ``<name>.eval.json`` is ``evaluate.py <name>.zip --episodes N --format json`` (per-episode results on seeds
 1,000,000 + k, deterministic). ``--only`` re-evaluates just those models (the ones you shipped) and keeps the
@@ -25,8 +25,9 @@ from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.evaluation import EpisodeResults, results_table
 from sb3_macd.fairness import check_same_recipe
 
-HERE = pathlib.Path(__file__).parent
-README = HERE.parent / "README.md"
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HERE = ROOT / "models"  # the shipped models
+README = ROOT / "README.md"
 
 
 def main() -> None:
@@ -64,7 +65,7 @@ def main() -> None:
                 times.append(f"`{path.stem}`: {info['timesteps']:,} steps in {info['wall_time_min']:.0f} min")
         sections.append(f"**{scenario}** (`{' '.join(p.name for p in paths)}`)\n\n{table}\n\nTraining: " + "; ".join(times))
     body = (
-        f"Measured by `python models/ship.py` ({args.episodes} episodes per model on evaluation seeds, deterministic; "
+        f"Measured by `python tools/ship.py` ({args.episodes} episodes per model on evaluation seeds, deterministic; "
         "t-test marks against the TRANSFER model, order success/steps/reward).\n\n" + "\n\n".join(sections)
     )
     text = README.read_text()
@@ -82,7 +83,7 @@ def _evaluated(path: pathlib.Path, episodes: int, again: bool) -> EpisodeResults
     if again or stored is None or stored["summary"]["episodes"] != episodes:
         cmd = [
             sys.executable,
-            str(HERE.parent / "evaluate.py"),
+            str(ROOT / "evaluate.py"),
             str(path),
             "--episodes",
             str(episodes),

@@ -1,6 +1,6 @@
 """Ship a run: pick its model by the checkpoint rule and copy it with its companion files into models/.
 
-    python models/pick.py runs/ship/navigation_n6_macd_stage3_k60 navigation_n6_macd [--episodes 300]
+    python tools/pick.py runs/ship/navigation_n6_macd_stage3_k60 navigation_n6_macd [--episodes 300]
 
 The rule (the same for every method): among the run's ``best_model.zip``, its last four checkpoints and its
 ``model.zip``, the one with the highest success on ``--episodes`` validation episodes (seeds 500,000 + k, apart
@@ -23,7 +23,7 @@ from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.sweeps import DONE_FILE
 from sb3_macd.training import VALIDATION_SEED, choose_model
 
-HERE = pathlib.Path(__file__).resolve().parent
+HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
 
 
 def main() -> None:
