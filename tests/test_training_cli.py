@@ -311,3 +311,17 @@ def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
     del config["algo_kwargs"]["cd_kl_weight"]  # left out of the config: the default, not the checkpoint's 0.5
     train(config, out, resume=checkpoint, progress=False)
     assert MACDPPO.load(out / "model.zip").cd_kl_weight == 1.0
+
+
+def test_override_is_the_one_rule_for_flags_and_sweep_cells():
+    from sb3_macd.training import override
+
+    base = load_config(CONFIG_DIR / "navigation_macd.yaml")
+    assert base["curriculum"] == [3, 6]
+    config = override(base, {"algo_kwargs": {"n_epochs": 2}, "seed": 3}, team={"n_agents": 15})
+    assert config["curriculum"] is None and config["env_kwargs"]["n_agents"] == 15  # a team size wins over it
+    assert config["algo_kwargs"]["n_epochs"] == 2 and config["algo_kwargs"]["gamma"] == base["algo_kwargs"]["gamma"]
+    assert override(base, team={"n_agents": 15}, curriculum=[6, 15])["curriculum"] == [6, 15]  # unless one is given
+    assert base["curriculum"] == [3, 6] and base["env_kwargs"]["n_agents"] == 6  # the config itself is left alone
+    with pytest.raises(ValueError, match="unknown setting 'n_epochs'"):
+        override(base, {"n_epochs": 2})

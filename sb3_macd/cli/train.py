@@ -26,7 +26,7 @@ from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.seeds import check_training_seed
-from sb3_macd.training import TrainingInterrupted, load_config, run_name, train, validate_config
+from sb3_macd.training import TrainingInterrupted, load_config, override, run_name, train, validate_config
 
 
 def train_parser() -> argparse.ArgumentParser:
@@ -132,18 +132,14 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
     config = load_config(args.config, env=args.env or "navigation", method=args.method or "macd")
     if args.config and args.env and args.env != config["env"]:
         raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
-    if args.method:
-        config["method"] = args.method
     team = team_overrides(args, config["env"])
     extra = parse_env_kwargs(args.env_kwargs)
     if set(extra) & set(TEAM_FLAGS):
         flags = ", ".join(TEAM_FLAGS[k] for k in sorted(set(extra) & set(TEAM_FLAGS)))
         raise ValueError(f"set team sizes with {flags}, not --env-kwargs")
-    config["env_kwargs"].update(extra)
-    config["env_kwargs"].update(team)
-    if team and not args.curriculum:
-        config["curriculum"] = None  # an explicit team size wins over the config's curriculum
+    settings: dict[str, Any] = {"env_kwargs": extra}
     for flag, key, cast in (
+        ("method", "method", str),
         ("timesteps", "total_timesteps", int),
         ("seed", "seed", int),
         ("n_envs", "n_envs", int),
@@ -152,18 +148,19 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
         ("save_freq", "checkpoint_freq", int),
         ("stop_success", "stop_success", float),
         ("max_minutes", "max_minutes", float),
+        ("threads", "torch_threads", int),
     ):
         if getattr(args, flag) is not None:
-            config[key] = cast(getattr(args, flag))
+            settings[key] = cast(getattr(args, flag))
+    curriculum = None
     if args.curriculum:
         try:
-            config["curriculum"] = [int(n) for n in args.curriculum.split(",")]
+            curriculum = [int(n) for n in args.curriculum.split(",")]
         except ValueError:
             raise ValueError(
                 f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
             ) from None
-    if args.threads:
-        config["torch_threads"] = args.threads
+    config = override(config, settings, team=team, curriculum=curriculum)
     return config
 
 

@@ -15,8 +15,9 @@ import yaml
 from sb3_macd.extras import require
 from sb3_macd.fairness import METHOD_ALGO_SETTINGS, METHOD_POLICY_SETTINGS
 from sb3_macd.sweeps.driver import start_ray, tune_run_config
-from sb3_macd.sweeps.spec import CELL_KEYS, MERGED, SpecError, check_keys, read_yaml, resolve_cell_config
+from sb3_macd.sweeps.spec import CELL_KEYS, SpecError, check_keys, read_yaml, resolve_cell_config
 from sb3_macd.training import DEFAULTS, METHODS, train, validate_config
+from sb3_macd.training.config import MERGED
 
 SEARCH_KEYS = {"name", "description", "cell", "space", "metric", "asha", "seed"}
 DISTRIBUTIONS = {"uniform", "loguniform", "randint", "choice"}

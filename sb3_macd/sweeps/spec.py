@@ -11,13 +11,12 @@ from typing import Any
 import yaml
 
 from sb3_macd.envs import make_scenario, scenario_class
-from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, validate_config
+from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, override
 
 SPEC_KEYS = {"name", "description", "methods", "seeds", "pick_episodes", "defaults", "cells"}
 #: config settings a cell may set besides its own keys (seed comes from the seeds axis)
 CELL_SETTINGS = set(DEFAULTS) - {"env", "method", "seed", "total_timesteps"}
 CELL_KEYS = {"name", "env", "team", "config", "timesteps", "init_from", "table", "methods", "seeds"} | CELL_SETTINGS
-MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
 DONE_FILE = "sweep_cell.json"
 FAILED_FILE = "sweep_failed.json"
 CHOSEN = "chosen_model.zip"
@@ -109,23 +108,17 @@ def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: 
         raise SpecError(f"{where}: {error}") from None
     if config["env"] != env:
         raise SpecError(f"{where}: config {pattern} is for {config['env']}, not {env}")
-    config["method"], config["seed"] = method, int(seed)
-    for key in CELL_SETTINGS & set(cell):
-        if key in MERGED:
-            if not isinstance(cell[key], dict):
-                raise SpecError(f"{where}: {key} must be a mapping, got {cell[key]!r}")
-            config[key] = {**config[key], **cell[key]}
-        else:
-            config[key] = copy.deepcopy(cell[key])
-    if "team" in cell:
-        config["env_kwargs"].update(team_label(env, cell["team"], where)[1])
-        if "curriculum" not in cell:
-            config["curriculum"] = None  # an explicit team size wins over the config's curriculum, as in train.py
+    settings = {key: cell[key] for key in CELL_SETTINGS & set(cell)}
+    settings.update(method=method, seed=int(seed))
     if "timesteps" in cell:
-        config["total_timesteps"] = cell["timesteps"]
+        settings["total_timesteps"] = cell["timesteps"]
+    curriculum = settings.pop("curriculum", None) if "curriculum" in cell else None
+    team = team_label(env, cell["team"], where)[1] if "team" in cell else None
     try:
-        config["total_timesteps"] = int(config["total_timesteps"])
-        return validate_config(config)
+        config = override(config, settings, team=team, curriculum=curriculum)
+        if "curriculum" in cell and cell["curriculum"] is None:
+            config["curriculum"] = None
+        return config
     except (ValueError, TypeError) as error:
         raise SpecError(f"{where}: {error}") from None
 

@@ -33,6 +33,7 @@ from sb3_macd.training.config import (
     TEAM_SIZE_KEY,
     default_config_path,
     load_config,
+    override,
     parse_schedule,
     run_name,
     stage_kwargs,
@@ -54,11 +55,10 @@ from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, 
 from sb3_macd.training.shaping import CoverageBonus, SuccessBonus
 
 __all__ = [
-    "CONFIG_DIR", "DEFAULTS", "METHODS", "TEAM_SIZE_KEY", "VALIDATION_SEED", "CoverageBonus", "PeriodicCheckpoint",
-    "StopOnRequest", "SuccessBonus", "SuccessProgressBar", "TrainingInterrupted", "ValidationEvaluation", "WallClock",
-    "apply_schedules", "build_model", "choose_model", "default_config_path", "evaluate_saved_model", "finish_run",
-    "load_config", "load_scenario_config", "load_vec_normalize", "model_candidates", "parse_schedule", "prepare_run",
-    "resume_model",
-    "run_name", "run_stage", "stage_callbacks", "stage_kwargs", "team_size", "train", "training_env",
-    "validate_config", "warm_start",
+    "CONFIG_DIR", "CoverageBonus", "DEFAULTS", "METHODS", "PeriodicCheckpoint", "StopOnRequest", "SuccessBonus",
+    "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainingInterrupted", "VALIDATION_SEED", "ValidationEvaluation",
+    "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path", "evaluate_saved_model",
+    "finish_run", "load_config", "load_scenario_config", "load_vec_normalize", "model_candidates", "override",
+    "parse_schedule", "prepare_run", "resume_model", "run_name", "run_stage", "stage_callbacks", "stage_kwargs",
+    "team_size", "train", "training_env", "validate_config", "warm_start",
 ]  # fmt: skip

@@ -98,6 +98,41 @@ def validate_config(config: dict[str, Any]) -> dict[str, Any]:
     return config
 
 
+#: settings that are mappings: an override merges into them instead of replacing them
+MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
+
+
+def override(
+    config: dict[str, Any],
+    settings: dict[str, Any] | None = None,
+    team: dict[str, int] | None = None,
+    curriculum: list[int] | None = None,
+) -> dict[str, Any]:
+    """``config`` with overrides, by the rules train.py's flags and sweep cells share, then validated.
+
+    ``settings`` replace config settings (the mappings in :data:`MERGED` are merged key by key); ``team`` sets the
+    team-size arguments in ``env_kwargs``, and an explicit team size wins over the config's curriculum unless a
+    ``curriculum`` is given too. Unknown settings are a ``ValueError``.
+    """
+    config = copy.deepcopy(config)
+    for key, value in (settings or {}).items():
+        if key not in DEFAULTS:
+            raise ValueError(f"unknown setting {key!r}; known: {sorted(DEFAULTS)}")
+        if key in MERGED:
+            if not isinstance(value, dict):
+                raise ValueError(f"{key} must be a mapping, got {value!r}")
+            config[key] = {**config[key], **value}
+        else:
+            config[key] = copy.deepcopy(value)
+    if team:
+        config["env_kwargs"] = {**config["env_kwargs"], **team}
+        config["curriculum"] = None  # an explicit team size wins over the config's curriculum
+    if curriculum is not None:
+        config["curriculum"] = list(curriculum)
+    config["total_timesteps"] = int(config["total_timesteps"])
+    return validate_config(config)
+
+
 def parse_schedule(value: Any) -> Any:
     """rl-zoo3 style ``"lin_3e-4"``: linear decay from 3e-4 to 0 over training; numbers pass through."""
     if isinstance(value, str) and value.startswith("lin_"):
