@@ -18,7 +18,7 @@ from results_md import benchmark_parser, check_section, machine, update_section
 from scipy.optimize import linear_sum_assignment
 
 from sb3_macd.envs import make_scenario
-from sb3_macd.envs.world import _ACTION_DIRECTIONS
+from sb3_macd.envs.world import ACTION_DIRECTIONS
 from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.training import VALIDATION_SEED
 
@@ -39,7 +39,7 @@ def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, floa
     while len(finished) < episodes:
         goal = np.take_along_axis(w.pos[:, n:], targets[..., None], axis=1)  # (B, N, 2)
         wanted = (goal - w.pos[:, :n]) / (horizon * w.dt)
-        after = w.vel[:, :n, None] * (1.0 - w.damping) + _ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
+        after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
         actions = np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1)
         result = s.step(actions)
         for b in np.flatnonzero(result.terminated | result.truncated):

@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
 from sb3_macd.envs import make_scenario  # noqa: E402
-from sb3_macd.envs.world import _ACTION_DIRECTIONS  # noqa: E402
+from sb3_macd.envs.world import ACTION_DIRECTIONS  # noqa: E402
 from sb3_macd.seeds import EVAL_SEED, VALIDATION_SEED  # noqa: E402
 
 TEAMS = (6, 15, 20, 29)
@@ -78,7 +78,7 @@ def run(n_agents: int, episodes: int, seed: int, k: int | None, horizon: int, ex
     finished: dict[int, dict] = {}
     while len(finished) < episodes:
         wanted = (goals(s, k, explore) - w.pos[:, :n]) / (horizon * w.dt)
-        after = w.vel[:, :n, None] * (1.0 - w.damping) + _ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
+        after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
         result = s.step(np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1))
         for b in np.flatnonzero(result.terminated | result.truncated):
             finished.setdefault(int(b), result.infos[b])

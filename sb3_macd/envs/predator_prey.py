@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from sb3_macd.envs.base import ALL_IN_RANGE, ObsLayout, Scenario, nearest_visible
-from sb3_macd.envs.world import _ACTION_DIRECTIONS, N_ACTIONS, BatchedWorld
+from sb3_macd.envs.world import ACTION_DIRECTIONS, N_ACTIONS, BatchedWorld
 
 
 class PredatorPrey(Scenario):
@@ -132,7 +132,7 @@ class PredatorPrey(Scenario):
         prey_pos, prey_vel = w.pos[:, self.prey_slice], w.vel[:, self.prey_slice]  # (B, Q, 2)
         accel, top = w.accel[self.prey_slice], w.max_speed[self.prey_slice]
         # the velocity each move gives (MPE's update), held for h steps
-        vel = prey_vel[:, :, None] * (1.0 - w.damping) + _ACTION_DIRECTIONS[None, None] * (accel[None, :, None, None] * w.dt)
+        vel = prey_vel[:, :, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (accel[None, :, None, None] * w.dt)
         speed = np.linalg.norm(vel, axis=-1, keepdims=True)
         vel *= np.minimum(1.0, top[None, :, None, None] / np.maximum(speed, 1e-9))
         ahead = prey_pos[:, :, None] + vel * (w.dt * h)  # (B, Q, 5, 2)
@@ -150,7 +150,7 @@ class PredatorPrey(Scenario):
         a = self.arena_size
         border = np.clip((np.abs(prey_pos) - 0.7 * a) / (0.3 * a), 0.0, None)
         direction = away - 2.0 * np.sign(prey_pos) * border
-        return np.argmax(direction @ _ACTION_DIRECTIONS[1:].T, axis=-1) + 1
+        return np.argmax(direction @ ACTION_DIRECTIONS[1:].T, axis=-1) + 1
 
     def _scripted_control(self) -> np.ndarray:
         control = np.zeros_like(self.world.pos)

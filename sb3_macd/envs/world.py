@@ -86,7 +86,7 @@ class BatchedWorld:
         :param accel: sensitivity of each of the ``A`` acting entities, shape ``(A,)``
         :return: force, shape ``(B, A, 2)``
         """
-        return _ACTION_DIRECTIONS[actions] * accel[:, None]
+        return ACTION_DIRECTIONS[actions] * accel[:, None]
 
     def contact_forces(self) -> np.ndarray:
         """Soft contact force on every entity from every other colliding entity, shape ``(B, E, 2)``."""
@@ -131,5 +131,5 @@ class BatchedWorld:
         self.vel = np.where(moving[..., None], vel, self.vel)
 
 
-_ACTION_DIRECTIONS = np.array([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
-N_ACTIONS = len(_ACTION_DIRECTIONS)
+ACTION_DIRECTIONS = np.array([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+N_ACTIONS = len(ACTION_DIRECTIONS)
