@@ -1,0 +1,28 @@
+# Table II of the current design (every entity in range, each predator its own reward and value): predator-prey 3v1,
+# 5v2, 7v2, 7v4 for MACD-RL, TRANSFER and "none" (the same network, self-loops only), three training seeds each, one
+# chain per method and seed (3v1 from scratch, then each team from the one before), the package's
+# predator_prey_<method>.yaml and 600k steps a cell for every method. The prey is the one studies/sweeps/prey_choice.yaml
+# chooses on validation episodes (set env_kwargs.prey_policy here to that choice before running; the default, "flee",
+# until then). The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test
+# over the pooled episodes, marks against TRANSFER); the shipped zip of a cell is seed 0's.
+#   python train.py --sweep studies/sweeps/table2_current.yaml --workers 2 --threads 1     # resume: the same command
+name: table2_current
+methods: [macd, transfer, none]
+seeds: [0, 1, 2]
+pick_episodes: 300
+defaults:
+  env: predator_prey
+  config: predator_prey_{method}.yaml
+  timesteps: 600000
+cells:
+  - name: pp3v1
+    team: 3v1
+  - name: pp5v2
+    team: 5v2
+    init_from: pp3v1
+  - name: pp7v2
+    team: 7v2
+    init_from: pp5v2
+  - name: pp7v4
+    team: 7v4
+    init_from: pp7v2
