@@ -28,20 +28,16 @@ PAPER = {6: ((100, 14.17), (100, 14.2)), 15: ((99, 15.13), (97, 17.18)), 20: ((9
          29: ((98, 20.06), (96, 25.2))}  # fmt: skip
 
 
-def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, float]:
-    """Success (%), steps and reward (the tables' definitions) of the controller over ``episodes`` episodes."""
-    s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
-    s.reset()
-    w, n = s.world, n_agents
-    _, cost = s.offsets(None, slice(0, n), slice(n, 2 * n))
-    targets = np.stack([linear_sum_assignment(c)[1] for c in cost])  # (B, N): landmark of each agent
+def drive(scenario, goals, horizon: int) -> dict[str, float]:
+    """Run every env of a reset ``scenario`` to its first episode's end, each agent driving to ``goals(scenario)``
+    ``(B, N, 2)`` every step: the discrete move whose next velocity (MPE's update) is closest to closing the gap in
+    ``horizon`` steps. Success (%), steps and reward, the tables' definitions."""
+    w, n, episodes = scenario.world, scenario.n_agents, scenario.n_envs
     finished: dict[int, dict] = {}
     while len(finished) < episodes:
-        goal = np.take_along_axis(w.pos[:, n:], targets[..., None], axis=1)  # (B, N, 2)
-        wanted = (goal - w.pos[:, :n]) / (horizon * w.dt)
-        after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
-        actions = np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1)
-        result = s.step(actions)
+        wanted = (goals(scenario) - w.pos[:, :n]) / (horizon * w.dt)
+        after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (scenario.agent_accel * w.dt)
+        result = scenario.step(np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1))
         for b in np.flatnonzero(result.terminated | result.truncated):
             finished.setdefault(int(b), result.infos[b])
     infos = [finished[b] for b in range(episodes)]
@@ -51,6 +47,16 @@ def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, floa
         "steps_std": float(np.std([i["steps"] for i in infos])),
         "reward": float(np.mean([i["mean_reward"] for i in infos])),
     }
+
+
+def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, float]:
+    """The full-information controller over ``episodes`` episodes (:func:`drive` to the first step's assignment)."""
+    s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
+    s.reset()
+    n = n_agents
+    _, cost = s.offsets(None, slice(0, n), slice(n, 2 * n))
+    targets = np.stack([linear_sum_assignment(c)[1] for c in cost])  # (B, N): landmark of each agent
+    return drive(s, lambda sc: np.take_along_axis(sc.world.pos[:, n:], targets[..., None], axis=1), horizon)
 
 
 def main() -> None:

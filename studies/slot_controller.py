@@ -25,10 +25,10 @@ from scipy.optimize import linear_sum_assignment
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+from oracle import drive  # noqa: E402
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
 from sb3_macd.envs import make_scenario  # noqa: E402
-from sb3_macd.envs.world import ACTION_DIRECTIONS  # noqa: E402
 from sb3_macd.seeds import EVAL_SEED, VALIDATION_SEED  # noqa: E402
 
 TEAMS = (6, 15, 20, 29)
@@ -74,20 +74,7 @@ def run(n_agents: int, episodes: int, seed: int, k: int | None, horizon: int, ex
     """Success (%), steps and reward (the tables' definitions) over ``episodes`` episodes."""
     s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
     s.reset()
-    w, n = s.world, n_agents
-    finished: dict[int, dict] = {}
-    while len(finished) < episodes:
-        wanted = (goals(s, k, explore) - w.pos[:, :n]) / (horizon * w.dt)
-        after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (s.agent_accel * w.dt)
-        result = s.step(np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1))
-        for b in np.flatnonzero(result.terminated | result.truncated):
-            finished.setdefault(int(b), result.infos[b])
-    infos = [finished[b] for b in range(episodes)]
-    return {
-        "success": 100.0 * np.mean([i["success"] for i in infos]),
-        "steps": float(np.mean([i["steps"] for i in infos])),
-        "reward": float(np.mean([i["mean_reward"] for i in infos])),
-    }
+    return drive(s, lambda scenario: goals(scenario, k, explore), horizon)
 
 
 def main() -> None:
