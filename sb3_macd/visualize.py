@@ -148,7 +148,6 @@ def attention_plot(
     matplotlib = require("matplotlib", "viz")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Patch
 
     path = check_output(path, FIGURE_SUFFIXES, "--attention")
     best = None
@@ -171,48 +170,60 @@ def attention_plot(
     axes[0].imshow(frame)
     axes[0].set_axis_off()
     axes[0].set_title(f"step {t}: agent {agent} ringed")
-    labels = [str(j) for j in range(len(kept))]
     colours, hatches = _category_colours(kept, in_range, agent)
     for hop, (ax, row) in enumerate(zip(axes[1 : 1 + len(rows)], rows)):
-        ax.bar(labels, row, color=colours, hatch=hatches, edgecolor="dimgrey")
-        # A marker under every agent, so that those with no attention still show what they were.
-        for j in range(len(kept)):
-            style = {"black": ("s", "black"), "tab:orange": ("s", "tab:orange"), "lightgrey": ("x", "dimgrey")}
-            marker, colour = style.get(colours[j], ("o", "dimgrey"))
-            if marker == "o":
-                ax.scatter([j], [-0.035], marker="o", s=28, facecolors="none", edgecolors=colour, clip_on=False)
-            else:
-                ax.scatter([j], [-0.035], marker=marker, s=28, c=colour, linewidths=1.2, clip_on=False)
-        ax.axhline(0, color="dimgrey", linewidth=0.6)
-        ax.set_ylim(-0.07, 1)
-        ax.set_xlabel("agent")
-        ax.set_ylabel("attention (mean over heads)")
+        _hop_panel(ax, row, colours, hatches)
         ax.set_title(f"agent {agent}, hop {hop + 1} of {len(rows)}")
     if over_episode:
-        ax = axes[-1]
-        attention = np.stack([h[0] for h in history])
-        kept_history = np.stack([h[1] for h in history])
-        data = [attention[kept_history[:, j], j] for j in range(attention.shape[1])]
-        ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=labels)
-        fractions = kept_history.mean(0)
-        for j, fraction in enumerate(fractions):
-            ax.text(j + 1, 1.02, f"{fraction:.0%}", ha="center", va="bottom", fontsize=7, color="tab:orange", rotation=90)
-        ax.set_ylim(0, 1.2)
-        ax.set_xlabel("agent (orange: share of steps kept)")
-        ax.set_title(f"agent {agent}'s last-hop attention over {len(history)} steps")
-    from matplotlib.lines import Line2D
+        _episode_panel(axes[-1], history, agent)
+    fig.legend(handles=_legend_handles(agent), loc="lower center", ncol=4, frameon=False)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return rows[-1]
 
-    handles = [
+
+def _hop_panel(ax: Any, row: np.ndarray, colours: list, hatches: list) -> None:
+    """One hop's attention row as bars, with a marker under every agent telling kept, dropped and out of range."""
+    labels = [str(j) for j in range(len(row))]
+    ax.bar(labels, row, color=colours, hatch=hatches, edgecolor="dimgrey")
+    # A marker under every agent, so that those with no attention still show what they were.
+    style = {"black": ("s", "black"), "tab:orange": ("s", "tab:orange"), "lightgrey": ("x", "dimgrey")}
+    for j in range(len(row)):
+        marker, colour = style.get(colours[j], ("o", "dimgrey"))
+        if marker == "o":
+            ax.scatter([j], [-0.035], marker="o", s=28, facecolors="none", edgecolors=colour, clip_on=False)
+        else:
+            ax.scatter([j], [-0.035], marker=marker, s=28, c=colour, linewidths=1.2, clip_on=False)
+    ax.axhline(0, color="dimgrey", linewidth=0.6)
+    ax.set_ylim(-0.07, 1)
+    ax.set_xlabel("agent")
+    ax.set_ylabel("attention (mean over heads)")
+
+
+def _episode_panel(ax: Any, history: list[tuple[np.ndarray, np.ndarray]], agent: int) -> None:
+    """The last hop's attention to each agent over the episode, on the steps it was kept, and the share kept."""
+    attention = np.stack([h[0] for h in history])
+    kept_history = np.stack([h[1] for h in history])
+    data = [attention[kept_history[:, j], j] for j in range(attention.shape[1])]
+    ax.boxplot([d if len(d) else [np.nan] for d in data], tick_labels=[str(j) for j in range(attention.shape[1])])
+    for j, fraction in enumerate(kept_history.mean(0)):
+        ax.text(j + 1, 1.02, f"{fraction:.0%}", ha="center", va="bottom", fontsize=7, color="tab:orange", rotation=90)
+    ax.set_ylim(0, 1.2)
+    ax.set_xlabel("agent (orange: share of steps kept)")
+    ax.set_title(f"agent {agent}'s last-hop attention over {len(history)} steps")
+
+
+def _legend_handles(agent: int) -> list:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [
         Patch(color="black", label=f"agent {agent} itself"),
         Patch(color="tab:orange", label="kept neighbour"),
         Line2D([], [], marker="x", color="dimgrey", linestyle="none", label="in range, dropped (no attention)"),
         Line2D([], [], marker="o", markerfacecolor="none", color="dimgrey", linestyle="none", label="out of range"),
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return rows[-1]
 
 
 def read_evaluations(model_path: str | pathlib.Path) -> list[dict[str, Any]]:

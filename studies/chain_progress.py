@@ -1,0 +1,76 @@
+"""Where the current design's Table I chain stands: its cells' validation curves, from their committed records.
+
+    python studies/chain_progress.py [--no-write | --check]
+
+Reads ``models/wip/table1_current/<cell>/evaluations.jsonl`` (50 validation episodes every 100k steps, written by
+``train.py --sweep studies/sweeps/table1_current.yaml``; models/wip/README.md) and writes the "table1_current"
+section of benchmarks/RESULTS.md and ``studies/records/table1_current.png`` (validation success against env-steps and
+against minutes). A chain cut by the end of a session is a curve, not a result: no model is chosen until a cell ends.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_md import benchmark_parser, publish  # noqa: E402
+
+from sb3_macd.runs import read_jsonl  # noqa: E402
+
+WIP = ROOT / "models" / "wip" / "table1_current"
+PLOT = ROOT / "studies" / "records" / "table1_current.png"
+#: paper Table I, MACD-RL: success and steps per team size
+PAPER = {"nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
+
+
+def plot(curves: dict[str, list[dict]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    for cell, evals in curves.items():
+        line = axes[0].plot([e["timesteps"] for e in evals], [e["success"] for e in evals], marker=".", label=cell)[0]
+        axes[1].plot([e["wall_time_min"] for e in evals], [e["success"] for e in evals], marker=".", color=line.get_color())
+    axes[0].set_xlabel("env-steps at this team size")
+    axes[1].set_xlabel("minutes (wall-clock, one thread, two cells side by side)")
+    axes[0].set_ylabel("validation success")
+    axes[0].legend(fontsize=8)
+    fig.suptitle("table1_current: the current design's chain, N=15 warm-started from N=6", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(PLOT, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    args = parser.parse_args()
+    curves = {path.parent.name: read_jsonl(path) for path in sorted(WIP.glob("*/evaluations.jsonl"))}
+    lines = [
+        "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
+        "",
+        "`studies/sweeps/table1_current.yaml`: N=15 warm-started from `models/wip/current_n6` with "
+        "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
+        "kept fraction held at 0.4), two cells side by side on one thread each. 50 validation episodes every 100k "
+        "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
+        "Curves: `studies/records/table1_current.png`. Unfinished: no model chosen, nothing shipped.",
+        "",
+        "| cell | steps so far | minutes | last success / steps | best success / steps (at steps) | paper MACD-RL |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cell, evals in curves.items():
+        last, best = evals[-1], max(evals, key=lambda e: (e["success"], -e["steps"]))
+        lines.append(
+            f"| {cell} | {last['timesteps']:,} | {last['wall_time_min']:.0f} | {last['success']:.0%} / {last['steps']:.1f} "
+            f"| {best['success']:.0%} / {best['steps']:.1f} ({best['timesteps']:,}) | {PAPER.get(cell.split('_')[0], '-')} |"
+        )
+    if not args.check and not args.no_write:
+        plot(curves)
+    publish("table1_current", lines, write=not args.no_write, check=args.check)
+
+
+if __name__ == "__main__":
+    main()
