@@ -174,12 +174,18 @@ def _search_one(
             {f"params/{k}": k for k in space},
         ),
     )
-    results = tuner.fit()
+    return _write_best(tuner.fit(), spec_path, base, space, root, suffix)
+
+
+def _write_best(results: Any, spec_path: Any, base: dict[str, Any], space: dict[str, Any], root: pathlib.Path,
+                suffix: str) -> pathlib.Path:  # fmt: skip
+    """``best_config<suffix>.yaml`` from a search's results (the best final evaluation; ties: fewer steps) and
+    ``trials<suffix>.json`` with every trial's parameters and metrics."""
     finished = [r for r in results if r.metrics and "success" in r.metrics]
     if not finished:
         errors = [str(r.error).strip().splitlines()[-1] for r in results if r.error is not None]
         raise RuntimeError(f"no trial reported an evaluation{': ' + errors[0] if errors else ''}")
-    # the best final evaluation (ASHA-stopped trials end on their last one); ties: fewer steps
+    # ASHA-stopped trials end on their last evaluation
     best = max(finished, key=lambda r: (r.metrics["success"], -r.metrics["steps"], r.metrics["timesteps"]))
     config = apply_params(base, {k: best.config["params"][k] for k in space})
     out = root / f"best_config{suffix}.yaml"
