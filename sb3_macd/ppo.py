@@ -95,20 +95,8 @@ class MACDPPO(MACDUpdate, PPO):
         agent_objective: str = "mean",
         **kwargs: Any,
     ) -> None:
-        if ratio_mode is not None and ratio_mode not in RATIO_MODES:
-            raise ValueError(f"ratio_mode must be one of {RATIO_MODES} or None, got {ratio_mode!r}")
-        for name, value in (("cd_coef", cd_coef), ("cd_kl_weight", cd_kl_weight), ("comm_coef", comm_coef),
-                            ("lagrange_lr", lagrange_lr)):  # fmt: skip
-            if not value >= 0:
-                raise ValueError(f"{name} must be >= 0, got {value}")
-        if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
-            raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
-        if target_messages is not None and not target_messages > 0:
-            raise ValueError(f"target_messages must be > 0 or None, got {target_messages}")
-        if target_messages is not None and target_kept_fraction is not None:
-            raise ValueError("target_messages and target_kept_fraction are two budgets: set target_kept_fraction=None")
-        if tau_final is not None and not tau_final > 0:
-            raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
+        _check_settings(ratio_mode, cd_coef, cd_kl_weight, comm_coef, lagrange_lr, target_kept_fraction, target_messages,
+                        tau_final, agent_objective)  # fmt: skip
         self.cd_coef = float(cd_coef)
         self.cd_kl_weight = float(cd_kl_weight)
         self.comm_coef = float(comm_coef)
@@ -118,8 +106,6 @@ class MACDPPO(MACDUpdate, PPO):
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
         self.store_edge_noise = bool(store_edge_noise)
-        if agent_objective not in ("mean", "sum"):
-            raise ValueError(f"agent_objective must be 'mean' or 'sum', got {agent_objective!r}")
         self.agent_objective = agent_objective
         #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
@@ -311,6 +297,36 @@ class MACDPPO(MACDUpdate, PPO):
         if isinstance(path, io.BufferedIOBase):
             path.seek(0)
         return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
+
+
+def _check_settings(
+    ratio_mode: str | None,
+    cd_coef: float,
+    cd_kl_weight: float,
+    comm_coef: float,
+    lagrange_lr: float,
+    target_kept_fraction: float | None,
+    target_messages: float | None,
+    tau_final: float | None,
+    agent_objective: str,
+) -> None:
+    """MACDPPO's own settings, each refused with a one-line ``ValueError`` before anything is built."""
+    if ratio_mode is not None and ratio_mode not in RATIO_MODES:
+        raise ValueError(f"ratio_mode must be one of {RATIO_MODES} or None, got {ratio_mode!r}")
+    for name, value in (("cd_coef", cd_coef), ("cd_kl_weight", cd_kl_weight), ("comm_coef", comm_coef),
+                        ("lagrange_lr", lagrange_lr)):  # fmt: skip
+        if not value >= 0:
+            raise ValueError(f"{name} must be >= 0, got {value}")
+    if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
+        raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
+    if target_messages is not None and not target_messages > 0:
+        raise ValueError(f"target_messages must be > 0 or None, got {target_messages}")
+    if target_messages is not None and target_kept_fraction is not None:
+        raise ValueError("target_messages and target_kept_fraction are two budgets: set target_kept_fraction=None")
+    if tau_final is not None and not tau_final > 0:
+        raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
+    if agent_objective not in ("mean", "sum"):
+        raise ValueError(f"agent_objective must be 'mean' or 'sum', got {agent_objective!r}")
 
 
 def env_obs_layout(env: Any) -> dict[str, Any] | None:

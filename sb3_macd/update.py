@@ -152,25 +152,33 @@ class MACDUpdate:
 
         cdn = evaluated.comm.cdn
         if cdn is not None:
-            cd_loss = cdn.recon_loss + self.cd_kl_weight * cdn.prior_kl
-            logs["cd"].append(cd_loss.item())
-            logs["recon"].append(cdn.recon_loss.item())
-            logs["prior"].append(cdn.prior_kl.item())
-            if policy.comm_mode == "cdn" and self.cd_coef > 0:
-                loss = loss + self.cd_coef * cd_loss
-            keep_prob = policy.features_extractor.cdn.keep_probability(cdn, through_kl=self.cost_through_kl)
-            expected_kept, kl_mean, kl_median = in_range_statistics(keep_prob, cdn.kl, obs["comm"])
-            messages = expected_messages(keep_prob, obs["comm"])
-            loss = loss + budget.penalty(expected_kept, messages)
-            logs["p_messages"].append(messages.item())
-            if expected_kept is not None:
-                logs["p_keep"].append(expected_kept.item())
-                logs["kl"].append(kl_mean)
-                logs["kl_med"].append(kl_median)
+            loss = loss + self._cdn_terms(cdn, obs["comm"], budget, logs)
         kept, degree = edge_statistics(evaluated.comm.edges, obs["comm"])
         logs["kept"].append(kept)
         logs["degree"].append(degree)
         return loss, log_ratio
+
+    def _cdn_terms(self, cdn: Any, comm: th.Tensor, budget: CommBudget, logs: dict[str, list[float]]) -> th.Tensor | float:
+        """The CDN's part of a minibatch's loss: ``cd_coef`` times its VAE loss (MACD-RL only) plus the budget's
+        penalty on the expected kept edges; appends their statistics to ``logs``."""
+        policy = self.policy
+        out: th.Tensor | float = 0.0
+        cd_loss = cdn.recon_loss + self.cd_kl_weight * cdn.prior_kl
+        logs["cd"].append(cd_loss.item())
+        logs["recon"].append(cdn.recon_loss.item())
+        logs["prior"].append(cdn.prior_kl.item())
+        if policy.comm_mode == "cdn" and self.cd_coef > 0:
+            out = out + self.cd_coef * cd_loss
+        keep_prob = policy.features_extractor.cdn.keep_probability(cdn, through_kl=self.cost_through_kl)
+        expected_kept, kl_mean, kl_median = in_range_statistics(keep_prob, cdn.kl, comm)
+        messages = expected_messages(keep_prob, comm)
+        out = out + budget.penalty(expected_kept, messages)
+        logs["p_messages"].append(messages.item())
+        if expected_kept is not None:
+            logs["p_keep"].append(expected_kept.item())
+            logs["kl"].append(kl_mean)
+            logs["kl_med"].append(kl_median)
+        return out
 
     def _record_update(
         self,
