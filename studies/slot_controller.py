@@ -6,11 +6,11 @@ No learning and no communication. Every step, each agent solves the optimal assi
 distances) between itself plus the agents it sees and the landmarks it sees, all in its own frame, as an
 observation with ``K`` slots per kind shows them (the ``K`` nearest within detection range 1.0; "all in range":
 every entity within range, what the current design observes). It drives to the landmark the assignment gives
-it, braking on arrival as ``benchmarks/oracle.py`` does; an agent left without a landmark explores by a rule.
+it, braking on arrival as ``benchmarks/paper/oracle.py`` does; an agent left without a landmark explores by a rule.
 The horizon (1..4 steps) and the exploring rule ("spread": away from the agents it sees; "center": towards the
 arena's centre) are chosen per N on the validation seeds (500,000 + k) with every entity in range, then every
 K runs on the evaluation seeds (1,000,000 + k), the episodes ``evaluate.py`` runs. The full-information
-controller of ``benchmarks/oracle.py`` is the ceiling.
+controller of ``benchmarks/paper/oracle.py`` is the ceiling.
 
 Writes the "slot_controller" section of benchmarks/RESULTS.md (``--check``: fails if the section differs).
 """
@@ -25,6 +25,7 @@ from scipy.optimize import linear_sum_assignment
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
 from oracle import drive  # noqa: E402
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
@@ -91,7 +92,7 @@ def main() -> None:
         "landmark explores. Horizon and exploring rule chosen per N on 100 validation episodes with every entity "
         f"in range; then {args.episodes} evaluation episodes per K (seeds 1,000,000 + k, as `evaluate.py`). "
         "Deterministic (no randomness but the episodes' seeds). Success % / steps; the full-information "
-        "controller (`benchmarks/oracle.py`) succeeds 100% at every N.",
+        "controller (`benchmarks/paper/oracle.py`) succeeds 100% at every N.",
         "",
         "| N | horizon, exploring | " + " | ".join(f"K = {label.get(k, k)}" for k in SLOTS) + " |",
         "|---|---|" + "---|" * len(SLOTS),

@@ -15,7 +15,7 @@ from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
 
 #: the N=6 MACD-RL model shipped before the filter existed: its f kept every edge
 PRE_FILTER_MODEL = (
-    pathlib.Path(__file__).resolve().parent.parent / "benchmarks" / "filter" / "start" / "navigation_n6_macd.zip"
+    pathlib.Path(__file__).resolve().parent.parent / "studies" / "records" / "filter" / "start" / "navigation_n6_macd.zip"
 )
 TINY = dict(policy_kwargs=dict(hidden_dim=16, cognition_dim=4, n_heads=2, n_hops=1))
 

@@ -249,12 +249,12 @@ def test_coverage_bonus_adds_the_covered_fraction_every_step():
         validate_config({**DEFAULTS, "env": "predator_prey", "coverage_bonus": 1.0})
 
 
-BENCHMARK_CONFIGS = CONFIG_DIR.parents[1] / "benchmarks"
+#: configs kept with results: the paper tables' models and the studies' records
+RECORD_CONFIGS = [*(CONFIG_DIR.parents[1] / "benchmarks" / "paper").glob("*/*.yaml"),
+                  *(CONFIG_DIR.parents[1] / "studies" / "records" / "width").glob("*.yaml")]  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    "path", sorted([*CONFIG_DIR.glob("*.yaml"), *BENCHMARK_CONFIGS.glob("*/*.yaml")]), ids=lambda p: p.stem
-)
+@pytest.mark.parametrize("path", sorted([*CONFIG_DIR.glob("*.yaml"), *RECORD_CONFIGS]), ids=lambda p: p.stem)
 def test_every_shipped_config_loads_and_builds_its_model(path, tmp_path):
     config = load_config(path)
     env = make_vec_env(config["env"], 2, seed=0, **config["env_kwargs"])

@@ -2,7 +2,7 @@
 # validation success over their first 2M steps, MACD-RL and TRANSFER alike. Each cell here changes one thing
 # against the chain's TRANSFER cell (the same start models/wip/n6_r2, config, seed and 3M-step schedule) and
 # stops after 12 minutes; compare its evaluations.jsonl with runs/sweeps/table1/nav15_transfer_s0's at the same
-# timesteps (python benchmarks/n15_probe.py).
+# timesteps (python studies/n15_probe.py).
 #   python train.py --sweep studies/sweeps/n15_probe.yaml --workers 2
 name: n15_probe
 methods: [transfer]

@@ -15,7 +15,7 @@ defaults:
   env: navigation
   team: 6
   config: navigation_{method}_finetune.yaml
-  init_from: benchmarks/filter/start/navigation_n6_{method}.zip
+  init_from: studies/records/filter/start/navigation_n6_{method}.zip
   timesteps: 1000000
   table: false
 cells:

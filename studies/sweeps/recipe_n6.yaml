@@ -1,7 +1,7 @@
 # The faster recipe (issue "Table I"): navigation N=6 from scratch, curriculum 3 -> 6, judged by wall-clock
 # minutes to 95% validation success at N=6 (50 episodes, every 100k steps), capped at 30 minutes of training.
 # One recipe per cell, both methods side by side with one torch thread each (--workers 2), seed 0; each cell
-# changes one thing against the one before it. The table: python benchmarks/recipe.py (RESULTS.md "The recipe").
+# changes one thing against the one before it. The table: python studies/recipe.py (RESULTS.md "The recipe").
 #   python train.py --sweep studies/sweeps/recipe_n6.yaml --workers 2      # resume: the same command
 name: recipe_n6
 methods: [macd, transfer]

@@ -1,5 +1,5 @@
 # (Replaced in models/ by table1_shipped.yaml, the same chain from the shipped N=6 models, which did better at N=15;
-# this chain's results are kept in benchmarks/table1/from_n6_r2/.)
+# this chain's results are kept in benchmarks/paper/table1/from_n6_r2/.)
 # Table I beyond N=6: navigation N = 15, 20, 29 for MACD-RL and TRANSFER, a chain from N=6 models trained with the
 # recipe study's recipe (the same config, budget and checkpoint rule for both methods): models/wip/n6_r2/, stage 1
 # the recipe cells ep4_lin1e3_6m / beta_lin1e3_6m (30 minutes at most), stage 2 navigation_<method>_finetune.yaml

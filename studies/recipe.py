@@ -1,7 +1,7 @@
 """The faster recipe (issue "Table I"): wall-clock minutes to 95% validation success at navigation N=6.
 
     python train.py --sweep studies/sweeps/recipe_n6.yaml --workers 2     # the runs (about 30 min a cell)
-    python benchmarks/recipe.py [--sweep runs/sweeps/recipe_n6] [--no-write] [--plot benchmarks/recipe_n6.png]
+    python studies/recipe.py [--sweep runs/sweeps/recipe_n6] [--no-write] [--plot studies/records/recipe_n6.png]
 
 Reads each run of the sweep (its ``evaluations.jsonl``: every 100k steps, 50 validation episodes, deterministic,
 with the wall-clock minutes that produced the model; ``training.json``) and writes the "recipe" section of
@@ -14,11 +14,15 @@ from __future__ import annotations
 
 import json
 import pathlib
+import sys
 
-from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section
+sys.path.insert(
+    0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
+)  # results_md (and the paper scripts) beside it
+from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section  # noqa: E402
 
-from sb3_macd.runs import read_jsonl
-from sb3_macd.sweeps import load_sweep
+from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.sweeps import load_sweep  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "studies" / "sweeps" / "recipe_n6.yaml"
@@ -96,12 +100,12 @@ def plot(summaries: dict, path: pathlib.Path) -> None:
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--sweep", default=str(ROOT / "runs" / "sweeps" / "recipe_n6"), help="the sweep's folder")
-    parser.add_argument("--plot", default=str(ROOT / "benchmarks" / "recipe_n6.png"), help="success against minutes")
+    parser.add_argument("--plot", default=str(ROOT / "studies" / "records" / "recipe_n6.png"), help="success against minutes")
     args = parser.parse_args()
     _, cells = load_sweep(SPEC, root=args.sweep)
     summaries = {(c.name, c.method): run_summary(c.run_dir) for c in cells}
     lines = [
-        "## The recipe: minutes to 95% at navigation N=6 (`benchmarks/recipe.py`)",
+        "## The recipe: minutes to 95% at navigation N=6 (`studies/recipe.py`)",
         "",
         "`studies/sweeps/recipe_n6.yaml`: navigation N=6 from scratch with each method's shipped stage-1 config",
         "(curriculum 3 -> 6), one change per recipe; seed 0; the run stops at the first evaluation at N=6 with",

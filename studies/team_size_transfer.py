@@ -1,6 +1,6 @@
 """The shipped navigation models (trained at N = 6) run zero-shot at the paper's team sizes N = 6, 15, 20, 29.
 
-    python benchmarks/team_size_transfer.py [--episodes 100]
+    python studies/team_size_transfer.py [--episodes 100]
 
 Evaluation protocol of ``evaluate.py`` (deterministic, seeds 1,000,000 + k); MACD-RL against TRANSFER with
 Welch's t-test per N (marks in the order success/steps/reward). Writes benchmarks/RESULTS.md.
@@ -9,12 +9,17 @@ Welch's t-test per N (marks in the order success/steps/reward). Writes benchmark
 from __future__ import annotations
 
 import pathlib
+import sys
 
 import torch as th
-from results_md import benchmark_parser, machine, publish
 
-from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark
+sys.path.insert(
+    0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
+)  # results_md (and the paper scripts) beside it
+from results_md import benchmark_parser, machine, publish  # noqa: E402
+
+from sb3_macd import MACDPPO, make_vec_env  # noqa: E402
+from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark  # noqa: E402
 
 MODELS = pathlib.Path(__file__).resolve().parent.parent / "models"
 
@@ -25,7 +30,7 @@ def main() -> None:
     args = parser.parse_args()
     th.set_num_threads(2)
     lines = [
-        "## Team-size transfer (`benchmarks/team_size_transfer.py`)",
+        "## Team-size transfer (`studies/team_size_transfer.py`)",
         "",
         f"Shipped navigation models trained at N=6, evaluated at other N without retraining; {args.episodes} episodes",
         f"each, deterministic, on {machine()}. Success in %, steps and reward as mean (std); messages = kept",

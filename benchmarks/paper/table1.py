@@ -1,14 +1,14 @@
 """Paper Table I on our cooperative navigation: N = 6, 15, 20, 29, MACD-RL against TRANSFER.
 
-    python benchmarks/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1_shipped]
+    python benchmarks/paper/table1.py [--episodes 100] [--no-write] [--wip runs/sweeps/table1_shipped]
 
 Per N and method the model is ``models/navigation_n<N>_<method>.zip`` when it is shipped; otherwise, with
 ``--wip DIR`` (a Table I sweep folder, ``studies/sweeps/table1_shipped.yaml``), the newest checkpoint of that
 cell's run, marked "in training" with its steps; otherwise the row says no model is trained. Beside it, the
 shipped N=6 models run zero-shot at each N. Each model runs ``--episodes`` episodes on the evaluation seeds
 (1,000,000 + k), acting deterministically, as ``evaluate.py`` does; Welch's t-test (5%) against TRANSFER, the
-paper's rows, the full-information controller of ``benchmarks/oracle.py`` and the wall-clock that trained each
-model (all stages of its chain). Chains whose models were replaced are kept in ``benchmarks/table1/<chain>/`` as
+paper's rows, the full-information controller of ``benchmarks/paper/oracle.py`` and the wall-clock that trained each
+model (all stages of its chain). Chains whose models were replaced are kept in ``benchmarks/paper/table1/<chain>/`` as
 their stored per-episode results. Writes the "Table I" section of benchmarks/RESULTS.md.
 """
 
@@ -17,16 +17,18 @@ from __future__ import annotations
 import functools
 import json
 import pathlib
+import sys
 
-from oracle import PAPER
-from oracle import run as oracle_run
-from results_md import benchmark_parser, check_section, machine, update_section
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
+from oracle import PAPER  # noqa: E402
+from oracle import run as oracle_run  # noqa: E402
+from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
 
-from sb3_macd.evaluation import EVAL_SEED
-from sb3_macd.sweeps import newest_checkpoint, paper_tables
-from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model
+from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
+from sb3_macd.sweeps import newest_checkpoint, paper_tables  # noqa: E402
+from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model  # noqa: E402
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 TEAMS = (6, 15, 20, 29)
 METHODS = ("macd", "transfer")
 
@@ -83,11 +85,11 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
 
 #: earlier chains whose models were replaced in models/, one folder each: README.md (what the chain was) and its
 #: models' ``<name>.eval.json`` (per-episode results on the evaluation seeds) and ``<name>.train.json``
-ARCHIVED = ROOT / "benchmarks" / "table1"
+ARCHIVED = ROOT / "benchmarks" / "paper" / "table1"
 
 
 def archived_chains() -> list[str]:
-    """Each earlier chain's table, from its stored per-episode results (``benchmarks/table1/<chain>/``)."""
+    """Each earlier chain's table, from its stored per-episode results (``benchmarks/paper/table1/<chain>/``)."""
     from sb3_macd.evaluation import EpisodeResults
 
     sections = []
@@ -175,13 +177,13 @@ def main() -> None:
         f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
         "Welch's t-test (5%) against TRANSFER, order success/steps/reward (`+` better, `=` no significant "
         "difference, `-` worse). Messages: kept neighbours per agent per step (TRANSFER keeps every agent in "
-        "range). Full information: `benchmarks/oracle.py` (Hungarian assignment, then straight to the landmark). "
+        "range). Full information: `benchmarks/paper/oracle.py` (Hungarian assignment, then straight to the landmark). "
         f"Minutes: the wall-clock that trained the model, all stages of its chain ({machine()}, 1 torch thread per "
         "run, two runs side by side). The paper's rows are on its environment, not ours."
     )
     body = "\n\n".join(
         [
-            "## Table I: cooperative navigation (`benchmarks/table1.py`)",
+            "## Table I: cooperative navigation (`benchmarks/paper/table1.py`)",
             how,
             "**Trained at each N** (N=6: the shipped models; N >= 15: `studies/sweeps/table1_shipped.yaml`, a "
             "chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with `navigation_<method>_finetune.yaml`, the "

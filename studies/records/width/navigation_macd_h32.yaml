@@ -1,4 +1,4 @@
-# Navigation N=6, MACD-RL at hidden width 32 (benchmarks/width_learning.py): navigation_macd.yaml otherwise.
+# Navigation N=6, MACD-RL at hidden width 32 (studies/width_learning.py): navigation_macd.yaml otherwise.
 # rl-zoo3 style: every key here overrides sb3_macd.training.DEFAULTS; flags of train.py override this file.
 env: navigation
 env_kwargs:

@@ -1,10 +1,10 @@
 """Why navigation N=15 stalls: each probe cell against the Table I chain's TRANSFER cell, at the same timesteps.
 
     python train.py --sweep studies/sweeps/n15_probe.yaml --workers 2     # 12 minutes per cell
-    python benchmarks/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--collect] [--no-write]
+    python studies/n15_probe.py [--sweep runs/sweeps/n15_probe] [--chain runs/sweeps/table1] [--collect] [--no-write]
         [--first-chain runs/sweeps/table1_v1] [--shipped-chain runs/sweeps/table1_shipped]
 
-Runs missing from ``runs/`` are read from their logs kept in benchmarks/n15_probe/ (``--collect`` copies them there).
+Runs missing from ``runs/`` are read from their logs kept in studies/records/n15_probe/ (``--collect`` copies them there).
 
 The chain's cell (``table1.yaml``'s ``nav15_transfer_s0``) and every probe cell start from the same N=6 model
 with the same config, seed and 3M-step schedule; a probe changes one setting. Reads the runs'
@@ -16,17 +16,22 @@ from __future__ import annotations
 
 import pathlib
 import shutil
+import sys
 
 import numpy as np
-from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section
 
-from sb3_macd.runs import read_jsonl
-from sb3_macd.sweeps import load_sweep
+sys.path.insert(
+    0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
+)  # results_md (and the paper scripts) beside it
+from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section  # noqa: E402
+
+from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.sweeps import load_sweep  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "studies" / "sweeps" / "n15_probe.yaml"
 BASELINE = "nav15_transfer_s0"
-STORE = ROOT / "benchmarks" / "n15_probe"  # the runs' evaluation and TensorBoard logs, kept with --collect
+STORE = ROOT / "studies" / "records" / "n15_probe"  # the runs' evaluation and TensorBoard logs, kept with --collect
 EPISODES = 50  # validation episodes per evaluation (the finetune config's eval_episodes)
 
 
@@ -109,7 +114,7 @@ def main() -> None:
         )
     body = "\n\n".join(
         [
-            "## Why N=15 stalls: one change at a time (`benchmarks/n15_probe.py`)",
+            "## Why N=15 stalls: one change at a time (`studies/n15_probe.py`)",
             "Navigation N=15, TRANSFER, from `models/wip/n6_r2/navigation_n6_transfer.zip` with "
             "`navigation_transfer_finetune.yaml` and its 3M-step schedule, seed 0: the Table I chain's cell and "
             f"`studies/sweeps/n15_probe.yaml`'s cells, each changing one setting. Validation success (%, 50 "

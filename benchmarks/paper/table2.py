@@ -1,15 +1,15 @@
 """Paper Table II on our predator-prey: the shipped models (default fleeing prey) and the harder evading prey.
 
-    python benchmarks/table2.py [--episodes 100] [--no-write] [--collect runs/sweeps/prey_evade]
+    python benchmarks/paper/table2.py [--episodes 100] [--no-write] [--collect runs/sweeps/prey_evade]
 
 Evaluates ``models/predator_prey_<team>_<method>.zip`` (trained against ``prey_policy="flee"``, the default) and
-``benchmarks/prey/predator_prey_<team>_evade_<method>.zip`` (the same models fine-tuned against
+``benchmarks/paper/prey/predator_prey_<team>_evade_<method>.zip`` (the same models fine-tuned against
 ``prey_policy="evade"`` by ``studies/sweeps/prey_evade.yaml``) for ``--episodes`` episodes on the evaluation
 seeds, acting deterministically, each on the prey it was trained against; the shipped models also run zero-shot
 against the evading prey. Writes the "Table II" section of benchmarks/RESULTS.md: per team, success, steps
 (until every prey is captured, or the 100-step limit), reward and messages per agent per step for MACD-RL and
 TRANSFER, Welch marks against TRANSFER, the paper's steps, and the wall-clock that trained each model.
-``--collect DIR`` first copies the chosen models of a finished ``prey_evade`` sweep into benchmarks/prey/ (with
+``--collect DIR`` first copies the chosen models of a finished ``prey_evade`` sweep into benchmarks/paper/prey/ (with
 their config, ``sweep_cell.json`` as ``.best.json`` and a ``.train.json`` that adds the shipped model's time).
 """
 
@@ -18,14 +18,16 @@ from __future__ import annotations
 import json
 import pathlib
 import shutil
+import sys
 
-from results_md import benchmark_parser, check_section, machine, update_section
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
+from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
 
-from sb3_macd.evaluation import EVAL_SEED
-from sb3_macd.sweeps import paper_tables
-from sb3_macd.training import evaluate_saved_model
+from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
+from sb3_macd.sweeps import paper_tables  # noqa: E402
+from sb3_macd.training import evaluate_saved_model  # noqa: E402
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 TEAMS = ("3v1", "5v2", "7v2", "7v4")
 #: paper Table II, steps to capture every prey (MACD-RL, TRANSFER)
 PAPER_STEPS = {"3v1": (20.2, 22.17), "5v2": (31.12, 34.25), "7v2": (35.26, 40.13), "7v4": (40.11, 48.05)}
@@ -59,8 +61,8 @@ def table(files: dict[tuple[str, str], pathlib.Path], episodes: int, prey: str |
 
 
 def collect(sweep: pathlib.Path) -> None:
-    """Copy the evade sweep's chosen models (and their records) to benchmarks/prey/."""
-    out = ROOT / "benchmarks" / "prey"
+    """Copy the evade sweep's chosen models (and their records) to benchmarks/paper/prey/."""
+    out = ROOT / "benchmarks" / "paper" / "prey"
     out.mkdir(exist_ok=True)
     for cell in json.loads((sweep / "cells.json").read_text()):
         run = pathlib.Path(cell["run_dir"])
@@ -93,7 +95,9 @@ def main() -> None:
         collect(args.collect)
     shipped = {(t, m): ROOT / "models" / f"predator_prey_{t}_{m}.zip" for t in TEAMS for m in ("macd", "transfer")}
     evade = {
-        (t, m): ROOT / "benchmarks" / "prey" / f"predator_prey_{t}_evade_{m}.zip" for t in TEAMS for m in ("macd", "transfer")
+        (t, m): ROOT / "benchmarks" / "paper" / "prey" / f"predator_prey_{t}_evade_{m}.zip"
+        for t in TEAMS
+        for m in ("macd", "transfer")
     }
     how = (
         f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
@@ -103,7 +107,7 @@ def main() -> None:
     )
     body = "\n\n".join(
         [
-            "## Table II: predator-prey (`benchmarks/table2.py`)",
+            "## Table II: predator-prey (`benchmarks/paper/table2.py`)",
             "Steps: until every prey is captured (the episode ends), or the 100-step limit. Reward: the predators' "
             "mean per-agent reward per step (10 per predator touching a prey at its capture, minus 0.1 x the "
             "distance to the nearest remaining prey each step), averaged over the episode: not the paper's scale. "
@@ -119,7 +123,7 @@ def main() -> None:
             "leaves the nearest predator farthest away 3 steps ahead, running for the gaps).",
             table(shipped, args.episodes, prey="evade"),
             "**Fine-tuned against the evading prey** (`studies/sweeps/prey_evade.yaml`: each shipped model "
-            "600k more steps with `prey_policy=evade`, both methods alike; models in benchmarks/prey/; minutes "
+            "600k more steps with `prey_policy=evade`, both methods alike; models in benchmarks/paper/prey/; minutes "
             "include the shipped model's).",
             table(evade, args.episodes),
         ]

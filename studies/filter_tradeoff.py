@@ -2,13 +2,13 @@
 
 One run trains one (scenario, setting) cell and evaluates it; ``--report`` writes the tables to RESULTS.md::
 
-    python benchmarks/filter_tradeoff.py --cell nav6 mono_target50      # train + evaluate one cell
-    python benchmarks/filter_tradeoff.py --cell scratch legacy          # today's recipe from scratch (diagnosis)
-    python benchmarks/filter_tradeoff.py --report                       # sections filter_tradeoff, filter_diagnosis
+    python studies/filter_tradeoff.py --cell nav6 mono_target50      # train + evaluate one cell
+    python studies/filter_tradeoff.py --cell scratch legacy          # today's recipe from scratch (diagnosis)
+    python studies/filter_tradeoff.py --report                       # sections filter_tradeoff, filter_diagnosis
 
 Scenarios. ``nav6`` and ``nav15``: navigation at N = 6 and 15 with the second-stage config
 (``navigation_<method>_finetune.yaml``), warm-started from the N=6 model of the method's family shipped before
-the filter existed (``benchmarks/filter/start/``: MACD-RL variants from ``navigation_n6_macd.zip``, TRANSFER and
+the filter existed (``studies/records/filter/start/``: MACD-RL variants from ``navigation_n6_macd.zip``, TRANSFER and
 ``none`` from ``navigation_n6_transfer.zip``). ``pp5v2``: predator-prey 5v2 with ``predator_prey_<method>.yaml``,
 warm-started from the 3v1 models shipped then.
 ``scratch``: navigation N=6 from scratch with ``navigation_macd.yaml`` (curriculum 3 -> 6), for the diagnosis.
@@ -29,7 +29,7 @@ import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # results_md
 
 from results_md import machine, publish, read_tensorboard  # noqa: E402
 
@@ -37,7 +37,7 @@ from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_e
 from sb3_macd.training import load_config, train  # noqa: E402
 
 OUT = ROOT / "runs" / "filter_tradeoff"
-STORE = ROOT / "benchmarks" / "filter"
+STORE = ROOT / "studies" / "records" / "filter"
 #: the warm starts: the models shipped before the filter existed (commit a259f48), kept so that every cell starts
 #: from the same weights whatever models/ holds now
 START = STORE / "start"
@@ -197,7 +197,7 @@ def as_results(record: dict) -> EpisodeResults:
 
 def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     lines = [
-        "## The filter's trade-off (`benchmarks/filter_tradeoff.py`)",
+        "## The filter's trade-off (`studies/filter_tradeoff.py`)",
         "",
         "Each cell: one run of the setting from the same warm start, seed and config, then the final model on the",
         "100 evaluation episodes of `evaluate.py` (seeds 1,000,000 + k, deterministic). Messages and candidates are",
@@ -286,7 +286,7 @@ def verdict_lines(records: dict[tuple[str, str], dict]) -> list[str]:
 
 def diagnosis_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     lines = [
-        "## The filter over training (`benchmarks/filter_tradeoff.py`, TensorBoard `comm/*`)",
+        "## The filter over training (`studies/filter_tradeoff.py`, TensorBoard `comm/*`)",
         "",
         "Per PPO update, during training (stochastic Gumbel edges): the kept fraction of in-range edges, the mean",
         "soft keep probability sigmoid(f), and the mean and median cognition difference KL(q_i || q_j) over",
@@ -388,9 +388,10 @@ def main() -> None:
     parser.add_argument("--cell", nargs=2, metavar=("SCENARIO", "SETTING"), help=f"{sorted(SCENARIOS)} x {sorted(SETTINGS)}")
     parser.add_argument("--timesteps", type=int, help="override the scenario's budget")
     parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--report", action="store_true", help="write the tables from benchmarks/filter/*.json")
+    parser.add_argument("--report", action="store_true", help="write the tables from studies/records/filter/*.json")
     parser.add_argument("--profile", action="store_true", help="add f's profile to stored results that lack it")
     parser.add_argument("--no-write", action="store_true", help="with --report: print only")
+    parser.add_argument("--check", action="store_true", help="with --report: exit 1 if RESULTS.md's sections differ")
     args = parser.parse_args()
     if args.profile:
         from sb3_macd.ppo import MACDPPO

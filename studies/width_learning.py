@@ -1,8 +1,8 @@
 """Does MACD-RL learn navigation N=6 as well at hidden width 32 as at 64? Learning curves side by side.
 
-    python train.py --config benchmarks/width/navigation_macd_h32.yaml --out runs/nav_macd_h32
-    cp runs/nav_macd_h32/evaluations.jsonl benchmarks/width/navigation_macd_h32.evaluations.jsonl
-    python benchmarks/width_learning.py        # writes the "width_learning" section of benchmarks/RESULTS.md
+    python train.py --config studies/records/width/navigation_macd_h32.yaml --out runs/nav_macd_h32
+    cp runs/nav_macd_h32/evaluations.jsonl studies/records/width/navigation_macd_h32.evaluations.jsonl
+    python studies/width_learning.py        # writes the "width_learning" section of benchmarks/RESULTS.md
 
 Width 64 is the shipped model's first stage (``models/navigation_n6_macd.stage1.evaluations.jsonl``); width 32 is
 the same config with ``hidden_dim: 32``. Both curves are the in-training evaluations (50 episodes on the
@@ -12,21 +12,25 @@ validation seeds, deterministic), compared at equal environment steps.
 from __future__ import annotations
 
 import pathlib
+import sys
 
-from results_md import benchmark_parser, publish
+sys.path.insert(
+    0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
+)  # results_md (and the paper scripts) beside it
+from results_md import benchmark_parser, publish  # noqa: E402
 
-from sb3_macd.runs import read_jsonl
+from sb3_macd.runs import read_jsonl  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CURVES = {
     64: ROOT / "models" / "navigation_n6_macd.stage1.evaluations.jsonl",
-    32: ROOT / "benchmarks" / "width" / "navigation_macd_h32.evaluations.jsonl",
+    32: ROOT / "studies" / "records" / "width" / "navigation_macd_h32.evaluations.jsonl",
 }
 
 
 def read_curve(path: pathlib.Path) -> dict[int, dict]:
     if not path.is_file():
-        raise SystemExit(f"{path} not found: train that run first (see python benchmarks/width_learning.py --help)")
+        raise SystemExit(f"{path} not found: train that run first (see python studies/width_learning.py --help)")
     return {int(row["timesteps"]): row for row in read_jsonl(path)}
 
 
@@ -37,10 +41,10 @@ def main() -> None:
     curves = {width: read_curve(path) for width, path in CURVES.items()}
     shared = sorted(set(curves[64]) & set(curves[32]))
     lines = [
-        "## Hidden width 32 vs 64: learning (`benchmarks/width_learning.py`)",
+        "## Hidden width 32 vs 64: learning (`studies/width_learning.py`)",
         "",
         "MACD-RL on navigation N=6 with `navigation_macd.yaml` (curriculum 3 -> 6), hidden 64 (the shipped model's",
-        "first stage) and hidden 32 (`benchmarks/width/navigation_macd_h32.yaml`), one seed each. In-training",
+        "first stage) and hidden 32 (`studies/records/width/navigation_macd_h32.yaml`), one seed each. In-training",
         "evaluation: 50 validation episodes, deterministic; N is the curriculum's team size at that point.",
         "",
         "| timesteps | h64: N | h64: success % | h64: steps | h32: N | h32: success % | h32: steps |",

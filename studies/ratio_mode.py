@@ -1,6 +1,6 @@
 """Per-agent vs joint ratio clipping in MACDPPO: which learns faster on navigation N = 6 (or ``--n-agents``)?
 
-    python benchmarks/ratio_mode.py --timesteps 1000000 --eval-freq 100000 --seeds 0 1 2
+    python studies/ratio_mode.py --timesteps 1000000 --eval-freq 100000 --seeds 0 1 2
 
 Trains MACD-RL with ``sb3_macd/configs/navigation_macd.yaml`` twice per seed, ``ratio_mode="agent"``
 (each agent's ratio clipped separately, MAPPO-style) and ``"joint"`` (the joint action's ratio, SB3's
@@ -15,11 +15,16 @@ from __future__ import annotations
 import copy
 import multiprocessing as mp
 import pathlib
+import sys
 
 import numpy as np
-from results_md import benchmark_parser, machine, publish
 
-from sb3_macd.runs import read_jsonl
+sys.path.insert(
+    0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
+)  # results_md (and the paper scripts) beside it
+from results_md import benchmark_parser, machine, publish  # noqa: E402
+
+from sb3_macd.runs import read_jsonl  # noqa: E402
 
 MODES = ("agent", "joint")
 
@@ -60,7 +65,7 @@ def main() -> None:
             curves[mode].setdefault(row["timesteps"] // args.eval_freq * args.eval_freq, []).append(row)
     points = sorted(set(curves["agent"]) & set(curves["joint"]))
     lines = [
-        "## Per-agent vs joint ratio clipping (`benchmarks/ratio_mode.py`"
+        "## Per-agent vs joint ratio clipping (`studies/ratio_mode.py`"
         + ("" if args.n_agents == 6 else f" --n-agents {args.n_agents}")
         + ")",
         "",

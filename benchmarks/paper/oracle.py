@@ -1,6 +1,6 @@
 """The best possible on navigation, beside Table I: a scripted controller with full information.
 
-    python benchmarks/oracle.py [--episodes 100] [--no-write]
+    python benchmarks/paper/oracle.py [--episodes 100] [--no-write]
 
 At the first step every team solves the optimal agent-landmark assignment (Hungarian, on distances) with full
 knowledge of every position; then each agent drives straight to its landmark: each step it takes the discrete
@@ -13,14 +13,19 @@ are the environment's. Writes the "Navigation: the full-information limit" secti
 
 from __future__ import annotations
 
-import numpy as np
-from results_md import benchmark_parser, check_section, machine, update_section
-from scipy.optimize import linear_sum_assignment
+import pathlib
+import sys
 
-from sb3_macd.envs import make_scenario
-from sb3_macd.envs.world import ACTION_DIRECTIONS
-from sb3_macd.evaluation import EVAL_SEED
-from sb3_macd.training import VALIDATION_SEED
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
+from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
+from scipy.optimize import linear_sum_assignment  # noqa: E402
+
+from sb3_macd.envs import make_scenario  # noqa: E402
+from sb3_macd.envs.world import ACTION_DIRECTIONS  # noqa: E402
+from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
+from sb3_macd.training import VALIDATION_SEED  # noqa: E402
 
 TEAMS = (6, 15, 20, 29)
 #: paper Table I (success %, steps): MACD-RL, TRANSFER
@@ -64,7 +69,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     args = parser.parse_args()
     lines = [
-        "## Navigation: the full-information limit (`benchmarks/oracle.py`)",
+        "## Navigation: the full-information limit (`benchmarks/paper/oracle.py`)",
         "",
         "A scripted controller that sees everything: the optimal assignment (Hungarian) at the first step, then "
         "straight to the landmark, braking on arrival (the horizon chosen on 300 validation episodes at each N). "
