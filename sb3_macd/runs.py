@@ -224,6 +224,7 @@ class Segments:
         self.record["segments"].append(self.segment)
         self.base_minutes = float(base_minutes)  # time that produced the starting checkpoint
         self.t0 = time.time()
+        self.update(start_timesteps)  # on disk at once: a process killed before its first checkpoint still counts
 
     @property
     def minutes(self) -> float:
@@ -234,7 +235,6 @@ class Segments:
         return self.base_minutes + self.minutes
 
     def update(self, timesteps: int, **extra: Any) -> None:
-
         self.segment["to_timesteps"] = int(timesteps)
         self.segment["minutes"] = round(self.minutes, 2)
         self.record.update(
@@ -262,7 +262,6 @@ class StopRequest:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[StopRequest]:
-
         if threading.current_thread() is not threading.main_thread():  # e.g. a Ray Tune trial: Tune stops it
             yield self
             return

@@ -107,7 +107,6 @@ def _spaces_from_description(data: dict[str, Any]) -> tuple[Any, Any] | None:
 
 
 def _constant_schedule(description: Any, default: float) -> Any:
-
     match = re.search(r"ConstantSchedule\(val=([-+0-9.eE]+)\)", json.dumps(description))
     return ConstantSchedule(float(match.group(1)) if match else default)
 

@@ -68,7 +68,6 @@ def dests(parser: argparse.ArgumentParser) -> set[str]:
 
 
 def set_threads(threads: int | None) -> None:
-
     th.set_num_threads(threads or min(2, os.cpu_count() or 1))
 
 

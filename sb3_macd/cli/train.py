@@ -121,7 +121,6 @@ def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
 
 
 def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
-
     if args.resume and not pathlib.Path(args.resume).is_file():
         raise FileNotFoundError(f"no such model file: {args.resume}")
     if args.resume and not args.config:
@@ -165,7 +164,6 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def train_main(argv: list[str] | None = None) -> int:
-
     parser = train_parser()
     args = parser.parse_args(argv)
     if args.sweep or args.tune:

@@ -115,7 +115,6 @@ class MultiAgentVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
     def get_images(self) -> Sequence[np.ndarray | None]:
-
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
         return [render_frame(self.scenario, b) for b in range(self.num_envs)]

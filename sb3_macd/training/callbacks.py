@@ -179,7 +179,6 @@ class SuccessProgressBar(BaseCallback):
         self._bar: Any = None
 
     def _on_training_start(self) -> None:
-
         n = self.model.num_timesteps
         self._bar = tqdm(total=self.total, initial=n, unit="step", dynamic_ncols=True, mininterval=1.0)
 
