@@ -17,12 +17,11 @@ import time
 
 import numpy as np
 import torch as th
-import yaml
 from results_md import benchmark_parser, machine, publish
+from set_encoder_buckets import build, timed_update
 from torch.utils.flop_counter import FlopCounterMode
 
-from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.training import CONFIG_DIR, parse_schedule
+import sb3_macd.nn.entities as entities
 
 #: (rows, inner, cols): the update's typical products at N = 15 (15,360 agent rows a minibatch; hidden 64)
 SHAPES = ((15360, 64, 64), (15360, 64, 260), (15360, 320, 64), (230400, 5, 32))
@@ -41,23 +40,14 @@ def gflops(m: int, k: int, n: int, dtype: th.dtype, repeats: int = 10) -> float:
 
 
 def update_rate(n_agents: int, repeats: int = 3) -> tuple[float, float, float]:
-    """MACD-RL's update at team size N: matmul GFLOP, median seconds, achieved GFLOP/s."""
-    config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
-    algo = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
-    env = make_vec_env("navigation", config["n_envs"], seed=0, n_agents=n_agents)
-    model = MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=config["policy_kwargs"], **algo)
-    model.learn(model.n_steps * model.n_envs)  # a rollout to update on
+    """MACD-RL's update at team size N (32 envs, as the config): matmul GFLOP, median seconds, achieved GFLOP/s."""
+    model = build("cdn", n_agents, 32)
     state = {k: v.clone() for k, v in model.policy.state_dict().items()}
     with FlopCounterMode(display=False) as counter:
         model.train()
+    model.policy.load_state_dict(state)
     flops = counter.get_total_flops()
-    seconds = []
-    for _ in range(repeats):
-        model.policy.load_state_dict(state)
-        start = time.perf_counter()
-        model.train()
-        seconds.append(time.perf_counter() - start)
-    median = float(np.median(seconds))
+    median = float(np.median([timed_update(model, entities.BUCKETS) for _ in range(repeats)]))
     return flops / 1e9, median, flops / median / 1e9
 
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import DictRolloutBuffer
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
 
 class EdgeNoiseRolloutBuffer(DictRolloutBuffer):
@@ -139,10 +139,10 @@ def per_agent_rewards(team_rewards: np.ndarray, infos: list[dict[str, Any]], n_a
 
 
 def reward_scale(env: Any) -> float:
-    """The factor SB3's ``VecNormalize`` (the outermost one normalising rewards) multiplies rewards by at this
-    step, ``1 / sqrt(return variance + epsilon)``; 1 without one. Its clipping is not applied to the deviations."""
-    while isinstance(env, VecEnvWrapper):
-        if isinstance(env, VecNormalize) and env.norm_reward:
-            return float(1.0 / np.sqrt(env.ret_rms.var + env.epsilon))
-        env = env.venv
-    return 1.0
+    """The factor SB3's ``VecNormalize`` (the one ``unwrap_vec_normalize`` finds) multiplies rewards by at this
+    step, ``1 / sqrt(return variance + epsilon)``; 1 without one, or when it leaves rewards alone. Its clipping is
+    not applied to the deviations."""
+    normalizer = unwrap_vec_normalize(env)
+    if normalizer is None or not normalizer.norm_reward:
+        return 1.0
+    return float(1.0 / np.sqrt(normalizer.ret_rms.var + normalizer.epsilon))

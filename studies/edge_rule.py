@@ -26,7 +26,7 @@ from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
-from sb3_macd.training import evaluate_saved_model, load_scenario_config  # noqa: E402
+from sb3_macd.training import load_saved_model  # noqa: E402
 
 
 def main() -> None:
@@ -47,12 +47,11 @@ def main() -> None:
     wins = {"argmax": 0, "sample": 0}
     better, worse = 0, 0  # models on which "sample" is significantly better / worse in success or steps
     for path in args.models:
-        _, model = evaluate_saved_model(path, 1, VALIDATION_SEED)  # loads it on its own scenario
-        scenario = load_scenario_config(path)
+        model, env, env_kwargs = load_saved_model(path)  # on the scenario it was trained on
         results = {}
         for rule in ("argmax", "sample"):
             th.manual_seed(0)
-            results[rule] = run_episodes(model, scenario["env"], scenario["env_kwargs"], args.episodes,
+            results[rule] = run_episodes(model, env, env_kwargs, args.episodes,
                                          seed=VALIDATION_SEED, edges=rule, name=rule)  # fmt: skip
         marks = " ".join(
             welch_mark(getattr(results["sample"], m), getattr(results["argmax"], m), HIGHER_IS_BETTER[m]) for m in METRICS
@@ -61,7 +60,7 @@ def main() -> None:
         success_steps = marks.split()[:2]
         better += "+" in success_steps
         worse += "-" in success_steps
-        team = scenario["env_kwargs"].get("n_agents", "")
+        team = env_kwargs.get("n_agents", "")
         for rule, r in results.items():
             s = r.summary()
             lines.append(

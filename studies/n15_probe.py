@@ -23,7 +23,7 @@ import numpy as np
 sys.path.insert(
     0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
 )  # results_md (and the paper scripts) beside it
-from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section  # noqa: E402
+from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
@@ -129,11 +129,7 @@ def main() -> None:
             "\n".join(summary),
         ]
     )
-    print(body)
-    if args.check:
-        check_section("n15_probe", body)
-    elif not args.no_write:
-        update_section("n15_probe", body)
+    publish("n15_probe", [body], write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

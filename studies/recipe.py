@@ -19,7 +19,7 @@ import sys
 sys.path.insert(
     0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
 )  # results_md (and the paper scripts) beside it
-from results_md import benchmark_parser, check_section, machine, read_tensorboard, update_section  # noqa: E402
+from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
@@ -132,15 +132,10 @@ def main() -> None:
         shown = next((c for c in group if c.method == "macd"), group[0])
         only = f" ({LABEL[group[0].method]} only)" if len(group) == 1 else ""
         lines.append(f"- `{name}`: {_describe(shown.config)}{only}")
-    text = "\n".join(lines)
-    print(text)
     if args.plot:
         plot(summaries, pathlib.Path(args.plot))
         print(f"plot: {args.plot}")
-    if args.check:
-        check_section("recipe", text)
-    elif not args.no_write:
-        update_section("recipe", text)
+    publish("recipe", lines, write=not args.no_write, check=args.check)
 
 
 TB_KEYS = ("comm/kl_in_range_mean", "train/cd_kl", "train/cd_recon", "comm/kept_edge_fraction")

@@ -20,7 +20,7 @@ import yaml
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from design_probe import PROBES  # noqa: E402
-from results_md import benchmark_parser, check_section, update_section  # noqa: E402
+from results_md import benchmark_parser, publish  # noqa: E402
 
 from sb3_macd.sweeps import load_sweep  # noqa: E402
 
@@ -68,12 +68,7 @@ def main() -> None:
         if folder.is_dir():
             lines.append(row(f"studies/{name}/", probe_effort(folder), lambda minutes: f"{minutes:.0f} min"))
     body = "\n".join(lines)
-    if args.check:
-        check_section("search_effort", body)
-        return
-    print(body)
-    if not args.no_write:
-        update_section("search_effort", body)
+    publish("search_effort", [body], write=not args.no_write, check=args.check)
 
 
 def row(study: str, effort: dict[str, tuple[int, float]], unit) -> str:

@@ -27,7 +27,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
 from oracle import drive  # noqa: E402
-from results_md import benchmark_parser, check_section, update_section  # noqa: E402
+from results_md import benchmark_parser, publish  # noqa: E402
 
 from sb3_macd.envs import make_scenario  # noqa: E402
 from sb3_macd.seeds import EVAL_SEED, VALIDATION_SEED  # noqa: E402
@@ -106,12 +106,7 @@ def main() -> None:
             f"| {n} | {horizon}, {explore} | " + " | ".join(f"{c['success']:.0f} / {c['steps']:.1f}" for c in cells) + " |"
         )
         print(lines[-1], flush=True)
-    body = "\n".join(lines)
-    if args.check:
-        check_section("slot_controller", body)
-    elif not args.no_write:
-        update_section("slot_controller", body)
-    print(body)
+    publish("slot_controller", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -231,10 +231,10 @@ def test_success_bonus_is_added_only_on_successful_episode_ends():
 
 def test_coverage_bonus_adds_the_covered_fraction_every_step():
     from sb3_macd import make_vec_env
-    from sb3_macd.training import SuccessBonus
+    from sb3_macd.training.shaping import shaped
 
     venv = make_vec_env("navigation", 1, seed=0, n_agents=2)
-    env = SuccessBonus(venv, bonus=0.0, coverage_bonus=2.0)
+    env = shaped(venv, success_bonus=0.0, coverage_bonus=2.0)  # what training wraps
     env.reset()
     world = venv.scenario.world
     world.pos[0, 0] = world.pos[0, 2]  # agent 0 on landmark 0, agent 1 far from landmark 1
@@ -321,7 +321,7 @@ def test_override_is_the_one_rule_for_flags_and_sweep_cells():
     config = override(base, {"algo_kwargs": {"n_epochs": 2}, "seed": 3}, team={"n_agents": 15})
     assert config["curriculum"] is None and config["env_kwargs"]["n_agents"] == 15  # a team size wins over it
     assert config["algo_kwargs"]["n_epochs"] == 2 and config["algo_kwargs"]["gamma"] == base["algo_kwargs"]["gamma"]
-    assert override(base, team={"n_agents": 15}, curriculum=[6, 15])["curriculum"] == [6, 15]  # unless one is given
+    assert override(base, {"curriculum": [6, 15]}, team={"n_agents": 15})["curriculum"] == [6, 15]  # unless one is given
     assert base["curriculum"] == [3, 6] and base["env_kwargs"]["n_agents"] == 6  # the config itself is left alone
     with pytest.raises(ValueError, match="unknown setting 'n_epochs'"):
         override(base, {"n_epochs": 2})

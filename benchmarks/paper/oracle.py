@@ -19,7 +19,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
-from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
+from results_md import benchmark_parser, machine, publish  # noqa: E402
 from scipy.optimize import linear_sum_assignment  # noqa: E402
 
 from sb3_macd.envs import make_scenario  # noqa: E402
@@ -89,12 +89,7 @@ def main() -> None:
             f"| {pm} / {ps} | {tm} / {ts} |"
         )
         print(lines[-1])
-    body = "\n".join(lines)
-    if args.check:
-        check_section("oracle", body)
-    elif not args.no_write:
-        update_section("oracle", body)
-    print(body)
+    publish("oracle", lines, write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

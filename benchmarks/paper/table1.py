@@ -22,7 +22,7 @@ import sys
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
 from oracle import PAPER  # noqa: E402
 from oracle import run as oracle_run  # noqa: E402
-from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
+from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
 from sb3_macd.sweeps import newest_checkpoint, paper_tables  # noqa: E402
@@ -209,11 +209,7 @@ def main() -> None:
             else []
         )
     )
-    print(body)
-    if args.check:
-        check_section("table1", body)
-    elif not args.no_write:
-        update_section("table1", body)
+    publish("table1", [body], write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import shutil
 import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_md
-from results_md import benchmark_parser, check_section, machine, update_section  # noqa: E402
+from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
 from sb3_macd.sweeps import paper_tables  # noqa: E402
@@ -128,11 +128,7 @@ def main() -> None:
             table(evade, args.episodes),
         ]
     )
-    print(body)
-    if args.check:
-        check_section("table2", body)
-    elif not args.no_write:
-        update_section("table2", body)
+    publish("table2", [body], write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

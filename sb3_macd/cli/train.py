@@ -151,16 +151,14 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
     ):
         if getattr(args, flag) is not None:
             settings[key] = cast(getattr(args, flag))
-    curriculum = None
     if args.curriculum:
         try:
-            curriculum = [int(n) for n in args.curriculum.split(",")]
+            settings["curriculum"] = [int(n) for n in args.curriculum.split(",")]
         except ValueError:
             raise ValueError(
                 f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
             ) from None
-    config = override(config, settings, team=team, curriculum=curriculum)
-    return config
+    return override(config, settings, team=team)
 
 
 def train_main(argv: list[str] | None = None) -> int:

@@ -112,13 +112,9 @@ def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: 
     settings.update(method=method, seed=int(seed))
     if "timesteps" in cell:
         settings["total_timesteps"] = cell["timesteps"]
-    curriculum = settings.pop("curriculum", None) if "curriculum" in cell else None
     team = team_label(env, cell["team"], where)[1] if "team" in cell else None
     try:
-        config = override(config, settings, team=team, curriculum=curriculum)
-        if "curriculum" in cell and cell["curriculum"] is None:
-            config["curriculum"] = None
-        return config
+        return override(config, settings, team=team)
     except (ValueError, TypeError) as error:
         raise SpecError(f"{where}: {error}") from None
 

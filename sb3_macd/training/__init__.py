@@ -45,6 +45,7 @@ from sb3_macd.training.models import (
     build_model,
     choose_model,
     evaluate_saved_model,
+    load_saved_model,
     load_scenario_config,
     load_vec_normalize,
     model_candidates,
@@ -58,7 +59,8 @@ __all__ = [
     "CONFIG_DIR", "CoverageBonus", "DEFAULTS", "METHODS", "PeriodicCheckpoint", "StopOnRequest", "SuccessBonus",
     "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainingInterrupted", "VALIDATION_SEED", "ValidationEvaluation",
     "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path", "evaluate_saved_model",
-    "finish_run", "load_config", "load_scenario_config", "load_vec_normalize", "model_candidates", "override",
+    "finish_run", "load_config", "load_saved_model", "load_scenario_config", "load_vec_normalize", "model_candidates",
+    "override",
     "parse_schedule", "prepare_run", "resume_model", "run_name", "run_stage", "stage_callbacks", "stage_kwargs",
     "team_size", "train", "training_env", "validate_config", "warm_start",
 ]  # fmt: skip

@@ -106,13 +106,12 @@ def override(
     config: dict[str, Any],
     settings: dict[str, Any] | None = None,
     team: dict[str, int] | None = None,
-    curriculum: list[int] | None = None,
 ) -> dict[str, Any]:
     """``config`` with overrides, by the rules train.py's flags and sweep cells share, then validated.
 
     ``settings`` replace config settings (the mappings in :data:`MERGED` are merged key by key); ``team`` sets the
-    team-size arguments in ``env_kwargs``, and an explicit team size wins over the config's curriculum unless a
-    ``curriculum`` is given too. Unknown settings are a ``ValueError``.
+    team-size arguments in ``env_kwargs``, and an explicit team size wins over the config's curriculum unless the
+    settings give a ``curriculum`` too. Unknown settings are a ``ValueError``.
     """
     config = copy.deepcopy(config)
     for key, value in (settings or {}).items():
@@ -126,9 +125,8 @@ def override(
             config[key] = copy.deepcopy(value)
     if team:
         config["env_kwargs"] = {**config["env_kwargs"], **team}
-        config["curriculum"] = None  # an explicit team size wins over the config's curriculum
-    if curriculum is not None:
-        config["curriculum"] = list(curriculum)
+        if "curriculum" not in (settings or {}):
+            config["curriculum"] = None  # an explicit team size wins over the config's curriculum
     config["total_timesteps"] = int(config["total_timesteps"])
     return validate_config(config)
 

@@ -192,15 +192,22 @@ def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
     return [p for p in found if p.is_file()]
 
 
-def evaluate_saved_model(
-    path: str | os.PathLike, episodes: int, seed: int, name: str = "model", **env_overrides: Any
-) -> tuple[Any, MACDPPO]:
-    """Load a model zip and run ``episodes`` episodes on seeds ``seed + k`` of the scenario it was trained on
-    (``env_overrides`` change its scenario arguments); return the ``EpisodeResults`` and the model."""
+def load_saved_model(path: str | os.PathLike, **env_overrides: Any) -> tuple[MACDPPO, str, dict[str, Any]]:
+    """A model zip on the scenario it was trained on (``env_overrides`` change its arguments): the model, the
+    scenario's name and its arguments."""
     scenario = load_scenario_config(path)
     env_kwargs = {**scenario["env_kwargs"], **env_overrides}
     model = MACDPPO.load(path, env=make_vec_env(scenario["env"], 1, **env_kwargs), device="cpu")
-    return run_episodes(model, scenario["env"], env_kwargs, episodes, seed=seed, name=name), model
+    return model, scenario["env"], env_kwargs
+
+
+def evaluate_saved_model(
+    path: str | os.PathLike, episodes: int, seed: int, name: str = "model", **env_overrides: Any
+) -> tuple[Any, MACDPPO]:
+    """Load a model zip (:func:`load_saved_model`) and run ``episodes`` episodes on seeds ``seed + k``; return
+    the ``EpisodeResults`` and the model."""
+    model, env, env_kwargs = load_saved_model(path, **env_overrides)
+    return run_episodes(model, env, env_kwargs, episodes, seed=seed, name=name), model
 
 
 def choose_model(

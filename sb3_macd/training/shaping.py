@@ -13,13 +13,10 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 
 class SuccessBonus(VecEnvWrapper):
-    """Adds ``bonus`` to the reward of every step that ends an episode with ``info["success"]``.
+    """Adds ``bonus`` to the reward of every step that ends an episode with ``info["success"]``."""
 
-    ``coverage_bonus`` (kept for configs that set both) adds a :class:`CoverageBonus` inside it.
-    """
-
-    def __init__(self, venv: Any, bonus: float, coverage_bonus: float = 0.0) -> None:
-        super().__init__(CoverageBonus(venv, coverage_bonus) if coverage_bonus else venv)
+    def __init__(self, venv: Any, bonus: float) -> None:
+        super().__init__(venv)
         self.bonus = float(bonus)
 
     def reset(self) -> Any:
