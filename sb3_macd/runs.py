@@ -28,11 +28,12 @@ import threading
 import time
 import uuid
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch as th
 
-from sb3_macd.envs import scenario_class
+if TYPE_CHECKING:
+    from sb3_macd.training.config import TrainConfig
 from sb3_macd.serialization import (
     add_extras,
     normalizer_from_state,
@@ -275,7 +276,7 @@ class StopRequest:
                 signal.signal(s, handler)
 
 
-def memory_estimate(config: dict[str, Any], obs_dim: int) -> dict[str, float]:
+def memory_estimate(config: TrainConfig, obs_dim: int) -> dict[str, float]:
     """Bytes of the rollout buffer and of one update minibatch's activations (forward and backward), roughly.
 
     The buffer holds ``n_steps x n_envs`` joint observations (``N x D`` features and the ``N x N`` comm matrix,
@@ -283,15 +284,15 @@ def memory_estimate(config: dict[str, Any], obs_dim: int) -> dict[str, float]:
     ``N x N x heads`` for every hop and the CDN's ``N x N`` pairwise terms (about 12 such tensors each, with
     their gradients), and ``N x hidden`` features for about 30 layers.
     """
-    algo, policy = config["algo_kwargs"], config["policy_kwargs"]
+    algo, policy = config.algo_kwargs, config.policy_kwargs
     try:
-        n = scenario_class(config["env"]).team_size(config["env_kwargs"])
+        n = config.team_size
         n_steps, batch = int(algo.get("n_steps", 2048)), int(algo.get("batch_size", 64))
         heads, hops, hidden = int(policy.get("n_heads", 4)), int(policy.get("n_hops", 2)), int(policy.get("hidden_dim", 64))
     except (TypeError, ValueError):  # malformed values: building the model reports them by name
         return {"buffer": 0.0, "minibatch": 0.0, "total": 0.0}
     per_team = n * obs_dim + n * n + 4 * n + 8
-    buffer = 4.0 * n_steps * int(config["n_envs"]) * per_team * 2
+    buffer = 4.0 * n_steps * config.n_envs * per_team * 2
     minibatch = 4.0 * batch * (12 * n * n * (heads * hops + 4) + 30 * n * hidden) * 2
     return {"buffer": buffer, "minibatch": minibatch, "total": buffer + minibatch}
 
@@ -307,7 +308,7 @@ def available_memory() -> float | None:
     return None
 
 
-def check_memory(config: dict[str, Any], obs_dim: int, fraction: float = 0.8) -> None:
+def check_memory(config: TrainConfig, obs_dim: int, fraction: float = 0.8) -> None:
     """Refuse, with the estimate and how to lower it, a run whose buffers would not fit in memory."""
     estimate = memory_estimate(config, obs_dim)
     free = available_memory()

@@ -22,7 +22,6 @@ per agent per step. The training curve of the filter (TensorBoard ``comm/*``) is
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import pathlib
 import sys
@@ -34,7 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))  # results_md
 from results_md import machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_episodes, welch_mark  # noqa: E402
-from sb3_macd.training import load_config, train  # noqa: E402
+from sb3_macd.training import TrainConfig, load_config, train  # noqa: E402
 
 OUT = ROOT / "runs" / "filter_tradeoff"
 STORE = ROOT / "studies" / "records" / "filter"
@@ -99,26 +98,20 @@ def family(method: str) -> str:
     return "macd" if method == "macd" else "transfer"
 
 
-def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int) -> tuple[dict, pathlib.Path | None]:
+def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int) -> tuple[TrainConfig, pathlib.Path | None]:
     env, env_kwargs, config_name, init_name, default_steps = SCENARIOS[scenario]
     method, policy_kwargs, algo_kwargs = SETTINGS[setting]
     config = load_config(ROOT / "sb3_macd" / "configs" / config_name.format(m=family(method)))
-    config = copy.deepcopy(config)
-    config["method"] = method
-    config["env"] = env
-    config["env_kwargs"].update(env_kwargs)
+    steps = int(timesteps or default_steps)
+    settings = {
+        "method": method, "env": env, "env_kwargs": env_kwargs, "policy_kwargs": policy_kwargs,
+        "algo_kwargs": {**(NO_FILTER_COST if method == "macd" else {}), **algo_kwargs},
+        "total_timesteps": steps, "eval_freq": steps // 4, "checkpoint_freq": steps // 4, "torch_threads": threads,
+    }  # fmt: skip
     if init_name is not None:
-        config["curriculum"] = None
-    config["policy_kwargs"].update(policy_kwargs)
-    if method == "macd":
-        config["algo_kwargs"].update(NO_FILTER_COST)
-    config["algo_kwargs"].update(algo_kwargs)
-    config["total_timesteps"] = int(timesteps or default_steps)
-    config["eval_freq"] = config["total_timesteps"] // 4
-    config["checkpoint_freq"] = config["total_timesteps"] // 4
-    config["torch_threads"] = threads
+        settings["curriculum"] = None
     init = START / init_name.format(m=family(method)) if init_name else None
-    return config, init
+    return config.override(settings), init
 
 
 #: cognition differences at which f's margin is reported
@@ -152,7 +145,7 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
     final = run_dir / "model.zip"
     if final.is_file():  # trained already: evaluate only
         minutes = json.loads((run_dir / "training.json").read_text())["wall_time_min"]
-        config["total_timesteps"] = json.loads((run_dir / "training.json").read_text())["timesteps"]
+        config = config.override({"total_timesteps": json.loads((run_dir / "training.json").read_text())["timesteps"]})
     elif run_dir.exists():
         raise SystemExit(f"{run_dir} holds an unfinished run: remove it to rerun this cell")
     else:
@@ -162,12 +155,12 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
     from sb3_macd.ppo import MACDPPO
 
     model = MACDPPO.load(final, device="cpu")
-    result = run_episodes(model, config["env"], config["env_kwargs"], 100, name=f"{scenario}_{setting}")
+    result = run_episodes(model, config.env, config.env_kwargs, 100, name=f"{scenario}_{setting}")
     record = {
         "scenario": scenario,
         "setting": setting,
-        "method": config["method"],
-        "timesteps": config["total_timesteps"],
+        "method": config.method,
+        "timesteps": config.total_timesteps,
         "init_from": init.name if init else None,
         "wall_min": round(minutes, 1),
         "threads": threads,

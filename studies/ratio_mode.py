@@ -12,7 +12,6 @@ benchmarks/RESULTS.md. Run folders go to ``runs/ratio_mode/``.
 
 from __future__ import annotations
 
-import copy
 import multiprocessing as mp
 import pathlib
 import sys
@@ -33,10 +32,11 @@ def run(args: tuple[str, int, int, int, int, str]) -> str:
     mode, seed, n_agents, timesteps, eval_freq, out = args
     from sb3_macd.training import load_config, train
 
-    config = copy.deepcopy(load_config(env="navigation", method="macd"))
-    config.update(seed=seed, total_timesteps=timesteps, eval_freq=eval_freq, checkpoint_freq=timesteps, torch_threads=1)
-    config.update(curriculum=None, env_kwargs={**config["env_kwargs"], "n_agents": n_agents})  # one N throughout
-    config["algo_kwargs"]["ratio_mode"] = mode
+    config = load_config(env="navigation", method="macd").override(
+        {"seed": seed, "total_timesteps": timesteps, "eval_freq": eval_freq, "checkpoint_freq": timesteps,
+         "torch_threads": 1, "algo_kwargs.ratio_mode": mode},
+        team={"n_agents": n_agents},  # one N throughout
+    )  # fmt: skip
     run_dir = pathlib.Path(out) / f"{mode}_s{seed}"
     if (run_dir / "evaluations.jsonl").exists():
         (run_dir / "evaluations.jsonl").unlink()

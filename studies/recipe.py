@@ -23,6 +23,7 @@ from results_md import benchmark_parser, machine, publish, read_tensorboard  # n
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
+from sb3_macd.training import TrainConfig  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SPEC = ROOT / "studies" / "sweeps" / "recipe_n6.yaml"
@@ -189,14 +190,14 @@ def verdict(summaries: dict) -> list[str]:
     return out
 
 
-def _describe(config: dict) -> str:
-    algo, policy = config["algo_kwargs"], config["policy_kwargs"]
+def _describe(config: TrainConfig) -> str:
+    algo, policy = config.algo_kwargs, config.policy_kwargs
     text = (
-        f"{config['n_envs']} envs x {algo['n_steps']} steps, minibatch {algo['batch_size']}, {algo['n_epochs']} epochs, "
-        f"learning rate {algo['learning_rate']}, curriculum {config['curriculum']} at {config['curriculum_threshold']:.0%}"
+        f"{config.n_envs} envs x {algo['n_steps']} steps, minibatch {algo['batch_size']}, {algo['n_epochs']} epochs, "
+        f"learning rate {algo['learning_rate']}, curriculum {config.curriculum} at {config.curriculum_threshold:.0%}"
     )
-    if config["coverage_bonus"]:
-        text += f", coverage bonus {config['coverage_bonus']}"
+    if config.coverage_bonus:
+        text += f", coverage bonus {config.coverage_bonus}"
     if algo.get("target_messages") is not None:
         text += f", budget {algo['target_messages']} messages per agent"
     elif algo.get("target_kept_fraction") is not None:

@@ -33,7 +33,7 @@ def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
     effort: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
     for cell in cells:
         effort[cell.method][0] += 1
-        effort[cell.method][1] += int(cell.config["total_timesteps"])
+        effort[cell.method][1] += cell.config.total_timesteps
     return {m: (n, steps) for m, (n, steps) in effort.items()}
 
 

@@ -220,13 +220,13 @@ def test_first_design_models_still_load_and_run_with_their_slots():
 
 def test_seeds_have_one_job_each():
     from sb3_macd.seeds import EVAL_SEED, VALIDATION_SEED, check_selection_seed, check_training_seed
-    from sb3_macd.training import DEFAULTS, choose_model, validate_config
+    from sb3_macd.training import TrainConfig, choose_model
 
     check_training_seed(0, 32)
     with pytest.raises(ValueError, match="training seeds must lie in"):
         check_training_seed(VALIDATION_SEED - 16, 32)  # its last envs would play validation episodes
     with pytest.raises(ValueError, match="training seeds must lie in"):
-        validate_config({**DEFAULTS, "seed": EVAL_SEED})
+        TrainConfig(seed=EVAL_SEED)
     check_selection_seed(VALIDATION_SEED, 300)
     with pytest.raises(ValueError, match="evaluation seeds report results, they never choose"):
         check_selection_seed(EVAL_SEED, 300)

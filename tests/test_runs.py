@@ -16,6 +16,7 @@ from conftest import write_run_config
 from sb3_macd import MACDPPO, make_vec_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.runs import memory_estimate, read_jsonl, read_run_state, truncate_evaluations
+from sb3_macd.training import TrainConfig
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -193,8 +194,8 @@ def test_sigterm_saves_like_ctrl_c(tmp_path):
 
 
 def test_memory_estimate_grows_with_the_square_of_the_team():
-    small = memory_estimate({**TINY, "env_kwargs": {"n_agents": 10}}, 36)["total"]
-    large = memory_estimate({**TINY, "env_kwargs": {"n_agents": 100}}, 36)["total"]
+    small = memory_estimate(TrainConfig.from_dict({**TINY, "env_kwargs": {"n_agents": 10}}), 36)["total"]
+    large = memory_estimate(TrainConfig.from_dict({**TINY, "env_kwargs": {"n_agents": 100}}), 36)["total"]
     assert 50 < large / small < 150
 
 

@@ -123,8 +123,6 @@ def test_resume_refuses_a_checkpoint_with_only_a_pickled_normaliser(tmp_path):
     MACDPPO("MACDPolicy", nav(), **TINY).save(tmp_path / "ckpt.zip")
     (tmp_path / "ckpt.vecnormalize.pkl").write_bytes(pickle.dumps(Evil()))
     config = {"env": "navigation", "env_kwargs": {"n_agents": 3}, "total_timesteps": 64, "n_envs": 2}
-    from sb3_macd.training import DEFAULTS
-
     with pytest.raises(ValueError, match="pickle"):
-        train({**DEFAULTS, **config}, tmp_path / "run", resume=tmp_path / "ckpt.zip", progress=False)
+        train(config, tmp_path / "run", resume=tmp_path / "ckpt.zip", progress=False)
     assert not marker.exists()

@@ -14,7 +14,7 @@ from conftest import TINY_RUN
 
 from sb3_macd import runs, sweeps
 from sb3_macd.cli import evaluate_main, train_main
-from sb3_macd.training import DEFAULTS, load_config, train
+from sb3_macd.training import TrainConfig, load_config, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "sb3_macd" / "sweeps" / "smoke.yaml"
@@ -61,7 +61,7 @@ def test_every_shipped_spec_loads(spec, tmp_path):
         sweeps.load_search(path)
     else:
         _, cells = sweeps.load_sweep(path, root=tmp_path)
-        assert cells and all(c.config["total_timesteps"] > 0 for c in cells)
+        assert cells and all(c.config.total_timesteps > 0 for c in cells)
 
 
 def test_single_run_flags_do_not_combine_with_a_sweep(capsys):
@@ -79,8 +79,8 @@ def test_the_spec_expands_to_cells_in_dependency_order(tmp_path):
         if cell.depends_on:
             assert ids.index(cell.depends_on) < ids.index(cell.id)
     nav4 = next(c for c in cells if c.id == "nav4_transfer_s1")
-    assert nav4.depends_on == "nav3_transfer_s1" and nav4.config["env_kwargs"]["n_agents"] == 4
-    assert nav4.config["method"] == "transfer" and nav4.config["seed"] == 1 and nav4.table
+    assert nav4.depends_on == "nav3_transfer_s1" and nav4.config.env_kwargs["n_agents"] == 4
+    assert nav4.config.method == "transfer" and nav4.config.seed == 1 and nav4.table
 
 
 def test_a_stage_of_a_chain_is_not_a_table_row(tmp_path):
@@ -100,7 +100,7 @@ def tiny_cell(tmp_path, timesteps):
 
 def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_not_retrained(tmp_path):
     cell = tiny_cell(tmp_path, 256)
-    half = {**cell.config, "total_timesteps": 128}
+    half = cell.config.override({"total_timesteps": 128})
     train(half, cell.run_dir, progress=False)  # as if the sweep was killed at 128 steps
     reports = []
     sweeps.run_cell(cell, pick_episodes=2, report=reports.append)
@@ -123,7 +123,7 @@ def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):
 
 
 def test_a_second_process_cannot_train_into_a_folder_in_use(tmp_path):
-    config = {**DEFAULTS, **TINY_RUN}
+    config = TrainConfig.from_dict(TINY_RUN)
     held = runs.lock_run_dir(tmp_path / "run")
     try:
         with pytest.raises(ValueError, match="another process is training in"):
@@ -196,8 +196,8 @@ def test_a_tiny_search_writes_a_config_train_py_reads(tmp_path):
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     best = tmp_path / "tune" / "best_config.yaml"
     config = load_config(best)
-    assert config["algo_kwargs"]["n_epochs"] in (1, 2) and 1e-4 <= config["algo_kwargs"]["learning_rate"] <= 1e-3
-    assert config["env_kwargs"]["n_agents"] == 3 and config["total_timesteps"] == 256
+    assert config.algo_kwargs["n_epochs"] in (1, 2) and 1e-4 <= config.algo_kwargs["learning_rate"] <= 1e-3
+    assert config.env_kwargs["n_agents"] == 3 and config.total_timesteps == 256
     assert len(json.loads((tmp_path / "tune" / "trials.json").read_text())) == 2
 
 
@@ -290,4 +290,4 @@ def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings
     assert set(searches) == {"macd", "transfer"}
     assert set(searches["macd"][1]) == {"algo_kwargs.learning_rate", "algo_kwargs.target_kept_fraction"}
     assert set(searches["transfer"][1]) == {"algo_kwargs.learning_rate"}
-    assert searches["macd"][0]["total_timesteps"] == searches["transfer"][0]["total_timesteps"] == 4096
+    assert searches["macd"][0].total_timesteps == searches["transfer"][0].total_timesteps == 4096

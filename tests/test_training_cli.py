@@ -13,7 +13,7 @@ import yaml
 from sb3_macd import MACDPPO, joint_agents_v0, make_vec_env, parallel_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, run_episodes, welch_mark
-from sb3_macd.training import CONFIG_DIR, METHODS, StopOnRequest, build_model, load_config, load_scenario_config
+from sb3_macd.training import CONFIG_DIR, METHODS, StopOnRequest, TrainConfig, build_model, load_config, load_scenario_config
 
 
 def train_tiny(config, out, *extra):
@@ -244,9 +244,7 @@ def test_coverage_bonus_adds_the_covered_fraction_every_step():
     matched = venv.scenario.matched_distances()[0]
     assert rewards[0] == pytest.approx(-matched.mean() + 2.0 * 0.5, abs=1e-5)
     with pytest.raises(ValueError, match="navigation only"):
-        from sb3_macd.training import DEFAULTS, validate_config
-
-        validate_config({**DEFAULTS, "env": "predator_prey", "coverage_bonus": 1.0})
+        TrainConfig(env="predator_prey", coverage_bonus=1.0)
 
 
 #: configs kept with results: the paper tables' models and the studies' records
@@ -257,10 +255,10 @@ RECORD_CONFIGS = [*(CONFIG_DIR.parents[1] / "benchmarks" / "paper").glob("*/*.ya
 @pytest.mark.parametrize("path", sorted([*CONFIG_DIR.glob("*.yaml"), *RECORD_CONFIGS]), ids=lambda p: p.stem)
 def test_every_shipped_config_loads_and_builds_its_model(path, tmp_path):
     config = load_config(path)
-    env = make_vec_env(config["env"], 2, seed=0, **config["env_kwargs"])
+    env = make_vec_env(config.env, 2, seed=0, **config.env_kwargs)
     model = build_model(config, env, tmp_path)
-    assert model.policy.comm_mode == METHODS[config["method"]]
-    assert model.n_steps == config["algo_kwargs"]["n_steps"]
+    assert model.policy.comm_mode == METHODS[config.method]
+    assert model.n_steps == config.algo_kwargs["n_steps"]
 
 
 SHIPPED = sorted((CONFIG_DIR.parents[1] / "models").glob("*.zip"))
@@ -274,7 +272,7 @@ def test_every_shipped_model_loads_acts_and_has_its_companion_files(path):
     for suffix in (".yaml", ".train.json", ".eval.json", ".evaluations.jsonl", ".best.json"):
         assert path.with_suffix(suffix).is_file(), f"{path.stem}{suffix} is missing"
     scenario = load_scenario_config(path)
-    assert scenario["env"] == load_config(path.with_suffix(".yaml"))["env"]
+    assert scenario["env"] == load_config(path.with_suffix(".yaml")).env
     env = make_vec_env(scenario["env"], 2, seed=0, **scenario["env_kwargs"])
     model = MACDPPO.load(path, env=env, device="cpu")
     actions, _ = model.predict(env.reset(), deterministic=True)
@@ -314,14 +312,48 @@ def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
 
 
 def test_override_is_the_one_rule_for_flags_and_sweep_cells():
-    from sb3_macd.training import override
-
     base = load_config(CONFIG_DIR / "navigation_macd.yaml")
-    assert base["curriculum"] == [3, 6]
-    config = override(base, {"algo_kwargs": {"n_epochs": 2}, "seed": 3}, team={"n_agents": 15})
-    assert config["curriculum"] is None and config["env_kwargs"]["n_agents"] == 15  # a team size wins over it
-    assert config["algo_kwargs"]["n_epochs"] == 2 and config["algo_kwargs"]["gamma"] == base["algo_kwargs"]["gamma"]
-    assert override(base, {"curriculum": [6, 15]}, team={"n_agents": 15})["curriculum"] == [6, 15]  # unless one is given
-    assert base["curriculum"] == [3, 6] and base["env_kwargs"]["n_agents"] == 6  # the config itself is left alone
+    assert base.curriculum == [3, 6]
+    config = base.override({"algo_kwargs": {"n_epochs": 2}, "seed": 3}, team={"n_agents": 15})
+    assert config.curriculum is None and config.env_kwargs["n_agents"] == 15  # a team size wins over it
+    assert config.algo_kwargs["n_epochs"] == 2 and config.algo_kwargs["gamma"] == base.algo_kwargs["gamma"]
+    assert base.override({"curriculum": [6, 15]}, team={"n_agents": 15}).curriculum == [6, 15]  # unless one is given
+    assert base.override({"algo_kwargs.n_epochs": 3}).algo_kwargs == {**base.algo_kwargs, "n_epochs": 3}  # dotted
+    assert base.curriculum == [3, 6] and base.env_kwargs["n_agents"] == 6  # the config itself is left alone
     with pytest.raises(ValueError, match="unknown setting 'n_epochs'"):
-        override(base, {"n_epochs": 2})
+        base.override({"n_epochs": 2})
+    with pytest.raises(ValueError, match="unknown setting 'seed.x'"):
+        base.override({"seed.x": 2})
+
+
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        ({"n_envs": "4e6"}, "n_envs must be a whole number, got '4e6'"),
+        ({"total_timesteps": 1.5}, "total_timesteps must be a whole number"),
+        ({"eval_freq": 0}, "eval_freq must be >= 1"),
+        ({"stop_success": True}, "stop_success must be a number"),
+        ({"normalize_reward": "yes"}, "normalize_reward must be true or false"),
+        ({"curriculum": [3, 0]}, "curriculum must list team sizes >= 1"),
+        ({"curriculum": 6}, "curriculum must list team sizes >= 1"),
+        ({"algo_kwargs": [1]}, "algo_kwargs must be a mapping"),
+        ({"method": "mappo"}, "unknown method 'mappo'"),
+        ({"env": "spread"}, "spread"),
+        ({"epochs": 4}, "unknown settings \\['epochs'\\]"),
+    ],
+)
+def test_a_config_is_typed_and_validated_when_it_is_made(settings, message, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(settings))
+    with pytest.raises(ValueError, match=message):
+        TrainConfig.from_yaml(path)
+
+
+def test_a_config_round_trips_through_its_yaml_with_whole_numbers_as_int(tmp_path):
+    config = TrainConfig.from_dict({"total_timesteps": 4.0e6, "curriculum": [3.0, 6], "max_minutes": 30})
+    assert config.total_timesteps == 4_000_000 and isinstance(config.total_timesteps, int)
+    assert config.curriculum == [3, 6] and config.max_minutes == 30.0
+    path = tmp_path / "config.yaml"
+    path.write_text(config.to_yaml())
+    assert TrainConfig.from_yaml(path) == config
+    assert "total_timesteps: 4000000" in path.read_text()

@@ -26,7 +26,7 @@ from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.seeds import check_training_seed
-from sb3_macd.training import TrainingInterrupted, load_config, override, run_name, train, validate_config
+from sb3_macd.training import TrainConfig, TrainingInterrupted, load_config, train
 
 
 def train_parser() -> argparse.ArgumentParser:
@@ -120,7 +120,7 @@ def parse_env_kwargs(pairs: list[str] | None) -> dict[str, Any]:
     return kwargs
 
 
-def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
+def resolve_train_config(args: argparse.Namespace) -> TrainConfig:
     if args.resume and not pathlib.Path(args.resume).is_file():
         raise FileNotFoundError(f"no such model file: {args.resume}")
     if args.resume and not args.config:
@@ -129,9 +129,9 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(f"no config.yaml in {found.parent} for --resume {args.resume}: pass --config with its config")
         args.config = str(found)
     config = load_config(args.config, env=args.env or "navigation", method=args.method or "macd")
-    if args.config and args.env and args.env != config["env"]:
-        raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config['env']}")
-    team = team_overrides(args, config["env"])
+    if args.config and args.env and args.env != config.env:
+        raise ValueError(f"--env {args.env} contradicts the config {args.config}, which is for {config.env}")
+    team = team_overrides(args, config.env)
     extra = parse_env_kwargs(args.env_kwargs)
     if set(extra) & set(TEAM_FLAGS):
         flags = ", ".join(TEAM_FLAGS[k] for k in sorted(set(extra) & set(TEAM_FLAGS)))
@@ -158,7 +158,7 @@ def resolve_train_config(args: argparse.Namespace) -> dict[str, Any]:
             raise ValueError(
                 f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
             ) from None
-    return override(config, settings, team=team)
+    return config.override(settings, team=team)
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -171,8 +171,8 @@ def train_main(argv: list[str] | None = None) -> int:
             parser.error(str(error))
     try:
         refuse_unused(parser, args, "to a single run (it is a --sweep / --tune flag)", dests(parser) - GRID_FLAGS)
-        config = validate_config(resolve_train_config(args))
-        make_scenario(config["env"], n_envs=1, **config["env_kwargs"])  # bad scenario arguments fail here, at once
+        config = resolve_train_config(args)
+        make_scenario(config.env, n_envs=1, **config.env_kwargs)  # bad scenario arguments fail here, at once
         for path in (args.resume, args.init_from):
             if path and not pathlib.Path(path).is_file():
                 raise FileNotFoundError(f"no such model file: {path}")
@@ -180,11 +180,11 @@ def train_main(argv: list[str] | None = None) -> int:
             raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
         if args.seeds and args.resume:
             raise ValueError("--seeds starts new runs; resume one run at a time with --resume")
-        seeds = args.seeds or [config["seed"]]
+        seeds = args.seeds or [config.seed]
         runs = []
         for seed in seeds:
-            check_training_seed(seed, config["n_envs"])
-            run_config = {**config, "seed": int(seed)}
+            check_training_seed(seed, config.n_envs)
+            run_config = config.override({"seed": int(seed)})
             if args.out:
                 out = pathlib.Path(args.out) / f"s{seed}" if args.seeds else pathlib.Path(args.out)
             elif args.resume:
@@ -192,13 +192,13 @@ def train_main(argv: list[str] | None = None) -> int:
                 if not RunDir(out).is_run():
                     raise ValueError(f"{out} is not a run folder (no run.json or config.yaml): pass --out for the resumed run")
             else:
-                out = pathlib.Path("runs") / run_name(run_config)
+                out = pathlib.Path("runs") / run_config.run_name
             runs.append((run_config, out))
         for run_config, run_dir in runs:
-            sizes = run_config["curriculum"]
-            team = f"curriculum {' -> '.join(map(str, sizes))}" if sizes else str(run_config["env_kwargs"])
-            what = f"{run_config['method']} on {run_config['env']} ({team}), seed {run_config['seed']}"
-            print(f"training {what} for {run_config['total_timesteps']:,} steps -> {run_dir}")
+            sizes = run_config.curriculum
+            team = f"curriculum {' -> '.join(map(str, sizes))}" if sizes else str(run_config.env_kwargs)
+            what = f"{run_config.method} on {run_config.env} ({team}), seed {run_config.seed}"
+            print(f"training {what} for {run_config.total_timesteps:,} steps -> {run_dir}")
             final = train(
                 run_config,
                 run_dir,

@@ -75,7 +75,7 @@ def ready_cells(cells: list[Cell], pick_episodes: int, train_options: dict[str, 
                 return None if self.pending and self.running else Searcher.FINISHED
             self.pending.remove(cell)
             self.running[trial_id] = cell.id
-            cell_json = {**cell.__dict__, "run_dir": str(cell.run_dir.resolve())}
+            cell_json = {**cell.__dict__, "config": cell.config.to_dict(), "run_dir": str(cell.run_dir.resolve())}
             return {"cell": cell_json, "pick_episodes": self.pick_episodes, "train_options": self.train_options}
 
         def on_trial_complete(self, trial_id: str, result: dict | None = None, error: bool = False) -> None:
@@ -112,7 +112,7 @@ def run_sweep(
 
     threads, cpus = start_ray(address, workers, threads)
     for cell in cells:
-        cell.config["torch_threads"] = threads
+        cell.config = cell.config.override({"torch_threads": threads})
     tuner = tune.Tuner(
         tune.with_resources(sweep_trainable, {"cpu": cpus}),
         tune_config=tune.TuneConfig(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import pathlib
@@ -10,26 +9,24 @@ import time
 from typing import Any
 
 import torch as th
-import yaml
 
 from sb3_macd.extras import require
 from sb3_macd.fairness import METHOD_ALGO_SETTINGS, METHOD_POLICY_SETTINGS
 from sb3_macd.sweeps.driver import start_ray, tune_run_config
 from sb3_macd.sweeps.spec import CELL_KEYS, SpecError, check_keys, read_yaml, resolve_cell_config
-from sb3_macd.training import DEFAULTS, METHODS, train, validate_config
-from sb3_macd.training.config import MERGED
+from sb3_macd.training import MERGED, METHODS, SETTINGS, TrainConfig, train
 
 SEARCH_KEYS = {"name", "description", "cell", "space", "metric", "asha", "seed"}
 DISTRIBUTIONS = {"uniform", "loguniform", "randint", "choice"}
 
 
-def load_search(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+def load_search(path: str | os.PathLike) -> tuple[dict[str, Any], TrainConfig, dict[str, Any]]:
     """A search spec of one method: the spec, the base config and Tune's search space (see :func:`load_searches`)."""
     spec, searches = load_searches(path)
     return spec, *next(iter(searches.values()))
 
 
-def load_searches(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, tuple[dict[str, Any], dict[str, Any]]]]:
+def load_searches(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, tuple[TrainConfig, dict[str, Any]]]]:
     """A search spec: ``cell`` (as in a sweep, with ``method: macd`` or ``methods: [macd, transfer]``), ``space``
     (dotted config keys -> distributions), ``asha`` (grace_period, reduction_factor). Returns the spec and, per
     method, its base config and Tune's search space. Every method searches the same space, less the settings only
@@ -57,7 +54,7 @@ def load_searches(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, tu
         raise SpecError(f"{path}: space must map config keys such as algo_kwargs.learning_rate to distributions")
     for key, dist in spec["space"].items():
         head = key.split(".")[0]
-        if head not in DEFAULTS or (head in MERGED) != ("." in key):
+        if head not in SETTINGS or (head in MERGED) != ("." in key):
             raise SpecError(f"{path}: space key {key!r} is not a config setting (or algo_kwargs.<name> and the like)")
         if not (isinstance(dist, dict) and len(dist) == 1 and next(iter(dist)) in DISTRIBUTIONS):
             raise SpecError(f"{path}: space {key}: expected one of {sorted(DISTRIBUTIONS)}, e.g. {{loguniform: [1e-4, 1e-3]}}")
@@ -79,17 +76,9 @@ def load_searches(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, tu
     return spec, searches
 
 
-def apply_params(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
-    """``{"algo_kwargs.learning_rate": 3e-4}`` applied to a copy of ``base`` (validated)."""
-    config = copy.deepcopy(base)
-    for key, value in params.items():
-        head, _, tail = key.partition(".")
-        value = value.item() if hasattr(value, "item") else value  # numpy scalars from the searcher
-        if tail:
-            config[head][tail] = value
-        else:
-            config[head] = value
-    return validate_config(config)
+def apply_params(base: TrainConfig | dict[str, Any], params: dict[str, Any]) -> TrainConfig:
+    """``{"algo_kwargs.learning_rate": 3e-4}`` applied to ``base`` (a config or its dict form, as Tune passes it)."""
+    return TrainConfig.from_dict(base).override(params)
 
 
 def search_trainable(params: dict[str, Any]) -> None:
@@ -98,7 +87,7 @@ def search_trainable(params: dict[str, Any]) -> None:
     context = tune.get_context()
     run_dir = pathlib.Path(params["root"]) / context.get_trial_id()
     config = apply_params(params["base"], params["params"])
-    th.set_num_threads(int(config["torch_threads"]))
+    th.set_num_threads(config.torch_threads)
     on_eval = lambda e: tune.report({k: e[k] for k in ("timesteps", "success", "steps", "reward")})  # noqa: E731
     train(config, run_dir, progress=False, overwrite=True, on_evaluation=on_eval)
 
@@ -134,7 +123,7 @@ def run_search(
 def _search_one(
     spec: dict[str, Any],
     spec_path: str | os.PathLike,
-    base: dict[str, Any],
+    base: TrainConfig,
     space: dict[str, Any],
     trials: int,
     root: pathlib.Path,
@@ -147,18 +136,18 @@ def _search_one(
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search.optuna import OptunaSearch
 
-    base = {**base, "torch_threads": torch_threads}
+    base = base.override({"torch_threads": torch_threads})
     asha = spec.get("asha") or {}
     scheduler = ASHAScheduler(
         time_attr="timesteps",
-        max_t=int(base["total_timesteps"]),
-        grace_period=int(asha.get("grace_period", max(1, base["total_timesteps"] // 4))),
+        max_t=base.total_timesteps,
+        grace_period=int(asha.get("grace_period", max(1, base.total_timesteps // 4))),
         reduction_factor=float(asha.get("reduction_factor", 3)),
     )
     searcher = OptunaSearch(seed=int(spec.get("seed", 0)))
     tuner = tune.Tuner(
         tune.with_resources(search_trainable, {"cpu": cpus}),
-        param_space={"root": str(root.resolve()), "base": base, "params": space},
+        param_space={"root": str(root.resolve()), "base": base.to_dict(), "params": space},
         tune_config=tune.TuneConfig(
             metric="success",
             mode="max",
@@ -177,7 +166,7 @@ def _search_one(
     return _write_best(tuner.fit(), spec_path, base, space, root, suffix)
 
 
-def _write_best(results: Any, spec_path: Any, base: dict[str, Any], space: dict[str, Any], root: pathlib.Path,
+def _write_best(results: Any, spec_path: Any, base: TrainConfig, space: dict[str, Any], root: pathlib.Path,
                 suffix: str) -> pathlib.Path:  # fmt: skip
     """``best_config<suffix>.yaml`` from a search's results (the best final evaluation; ties: fewer steps) and
     ``trials<suffix>.json`` with every trial's parameters and metrics."""
@@ -190,11 +179,11 @@ def _write_best(results: Any, spec_path: Any, base: dict[str, Any], space: dict[
     config = apply_params(base, {k: best.config["params"][k] for k in space})
     out = root / f"best_config{suffix}.yaml"
     header = (
-        f"# Best of {len(results)} trials of {spec_path} for {base['method']} (Optuna TPE + ASHA on evaluation "
+        f"# Best of {len(results)} trials of {spec_path} for {base.method} (Optuna TPE + ASHA on evaluation "
         f"success, validation seeds):\n# success {best.metrics['success']:.2f}, steps {best.metrics['steps']:.1f} at "
         f"{best.metrics['timesteps']:,} timesteps; run folder {root / best.metrics['trial_id']}\n"
     )
-    out.write_text(header + yaml.safe_dump(config, sort_keys=False))
+    out.write_text(header + config.to_yaml())
     summary = [{"trial": r.metrics.get("trial_id"), **{k: r.config["params"][k] for k in space},
                 **{k: r.metrics.get(k) for k in ("timesteps", "success", "steps")}} for r in results]  # fmt: skip
     (root / f"trials{suffix}.json").write_text(json.dumps(summary, indent=1, default=float))

@@ -11,11 +11,11 @@ from typing import Any
 import yaml
 
 from sb3_macd.envs import make_scenario, scenario_class
-from sb3_macd.training import CONFIG_DIR, DEFAULTS, METHODS, TEAM_SIZE_KEY, load_config, override
+from sb3_macd.training import CONFIG_DIR, METHODS, SETTINGS, TEAM_SIZE_KEY, TrainConfig, load_config
 
 SPEC_KEYS = {"name", "description", "methods", "seeds", "pick_episodes", "defaults", "cells"}
 #: config settings a cell may set besides its own keys (seed comes from the seeds axis)
-CELL_SETTINGS = set(DEFAULTS) - {"env", "method", "seed", "total_timesteps"}
+CELL_SETTINGS = set(SETTINGS) - {"env", "method", "seed", "total_timesteps"}
 CELL_KEYS = {"name", "env", "team", "config", "timesteps", "init_from", "table", "methods", "seeds"} | CELL_SETTINGS
 DONE_FILE = "sweep_cell.json"
 FAILED_FILE = "sweep_failed.json"
@@ -34,7 +34,7 @@ class Cell:
     name: str
     method: str
     seed: int
-    config: dict[str, Any]
+    config: TrainConfig
     run_dir: pathlib.Path
     team: str
     depends_on: str | None = None  # the id of the cell this one warm-starts from
@@ -43,7 +43,7 @@ class Cell:
 
     def to_json(self) -> dict[str, Any]:
         return {"id": self.id, "name": self.name, "method": self.method, "seed": self.seed, "team": self.team,
-                "env": self.config["env"], "run_dir": str(self.run_dir), "depends_on": self.depends_on,
+                "env": self.config.env, "run_dir": str(self.run_dir), "depends_on": self.depends_on,
                 "init_file": self.init_file, "table": self.table}  # fmt: skip
 
 
@@ -96,7 +96,7 @@ def _methods_and_seeds(source: dict[str, Any], where: str, methods: list[str], s
     return methods, seeds
 
 
-def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: pathlib.Path, where: str) -> dict:
+def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: pathlib.Path, where: str) -> TrainConfig:
     """The train.py config of one cell for one method and seed (validated; team sizes as train.py's flags)."""
     env = cell.get("env", "navigation")
     if env not in TEAM_SIZE_KEY:
@@ -106,15 +106,15 @@ def resolve_cell_config(cell: dict[str, Any], method: str, seed: int, spec_dir: 
         config = load_config(_config_path(pattern, method, spec_dir))
     except (ValueError, FileNotFoundError) as error:
         raise SpecError(f"{where}: {error}") from None
-    if config["env"] != env:
-        raise SpecError(f"{where}: config {pattern} is for {config['env']}, not {env}")
+    if config.env != env:
+        raise SpecError(f"{where}: config {pattern} is for {config.env}, not {env}")
     settings = {key: cell[key] for key in CELL_SETTINGS & set(cell)}
     settings.update(method=method, seed=int(seed))
     if "timesteps" in cell:
         settings["total_timesteps"] = cell["timesteps"]
     team = team_label(env, cell["team"], where)[1] if "team" in cell else None
     try:
-        return override(config, settings, team=team)
+        return config.override(settings, team=team)
     except (ValueError, TypeError) as error:
         raise SpecError(f"{where}: {error}") from None
 
@@ -225,23 +225,15 @@ def _trials(
         for seed in cell_seeds:
             config = resolve_cell_config(c, method, seed, path.parent, c["_where"])
             try:
-                make_scenario(config["env"], n_envs=1, **config["env_kwargs"])
+                make_scenario(config.env, n_envs=1, **config.env_kwargs)
             except (TypeError, ValueError) as error:
                 raise SpecError(f"{c['_where']}: {error}") from None
             cell_id = f"{cell_name}_{method}_s{seed}"
             depends = f"{source}_{method}_s{seed}" if source in by_name else None
-            label = team_label(config["env"], c["team"], c["_where"])[0] if "team" in c else _config_team(config)
+            label = team_label(config.env, c["team"], c["_where"])[0] if "team" in c else config.team_label
             init_file = source.format(method=method) if source and depends is None else None
             trials.append(Cell(cell_id, cell_name, method, int(seed), config, root / cell_id, label, depends, init_file))
     return trials
-
-
-def _config_team(config: dict[str, Any]) -> str:
-    kw = config["env_kwargs"]
-    if config["env"] == "navigation":
-        sizes = config["curriculum"]
-        return str(sizes[-1] if sizes else kw.get("n_agents", 6))
-    return f"{kw.get('n_predators', 3)}v{kw.get('n_preys', 1)}"
 
 
 def _dependency_order(by_name: dict[str, dict], path: pathlib.Path) -> list[str]:

@@ -12,7 +12,7 @@ import torch as th
 
 from sb3_macd.runs import RunDir, atomic_write, read_run_state
 from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE, FAILED_FILE, Cell
-from sb3_macd.training import choose_model, train
+from sb3_macd.training import TrainConfig, choose_model, train
 
 
 def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
@@ -26,9 +26,9 @@ def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
     return max(found)[2] if found else None
 
 
-def comparable(config: dict[str, Any]) -> dict[str, Any]:
+def comparable(config: TrainConfig) -> dict[str, Any]:
     """The config as a finished cell is compared with its spec: the thread count is the machine's, not the recipe's."""
-    return {k: v for k, v in config.items() if k != "torch_threads"}
+    return {k: v for k, v in config.to_dict().items() if k != "torch_threads"}
 
 
 def finished_record(cell: Cell) -> dict[str, Any] | None:
@@ -113,6 +113,7 @@ def sweep_trainable(params: dict[str, Any]) -> None:
     """The Ray Tune trainable: one cell (Tune passes the cell's JSON form)."""
     from ray import tune
 
-    cell = Cell(**{**params["cell"], "run_dir": pathlib.Path(params["cell"]["run_dir"])})
-    th.set_num_threads(int(cell.config["torch_threads"]))
+    fields = params["cell"]
+    cell = Cell(**{**fields, "config": TrainConfig.from_dict(fields["config"]), "run_dir": pathlib.Path(fields["run_dir"])})
+    th.set_num_threads(cell.config.torch_threads)
     run_cell(cell, params["pick_episodes"], report=tune.report, **params.get("train_options", {}))

@@ -1,6 +1,6 @@
 """Training runs: configs, run folders, evaluation during training, checkpoints, resume, warm start, curriculum.
 
-- :mod:`~sb3_macd.training.config`: the settings of a run (``DEFAULTS``), from YAML, validated
+- :mod:`~sb3_macd.training.config`: :class:`TrainConfig`, the typed settings of a run, from YAML, validated
 - :mod:`~sb3_macd.training.models`: build, resume, warm-start and choose models (the checkpoint rule)
 - :mod:`~sb3_macd.training.shaping`: training-time reward shaping wrappers
 - :mod:`~sb3_macd.training.callbacks`: the SB3 callbacks of a run, one job each
@@ -28,17 +28,14 @@ from sb3_macd.training.callbacks import (
 )
 from sb3_macd.training.config import (
     CONFIG_DIR,
-    DEFAULTS,
+    MERGED,
     METHODS,
+    SETTINGS,
     TEAM_SIZE_KEY,
+    TrainConfig,
     default_config_path,
     load_config,
-    override,
     parse_schedule,
-    run_name,
-    stage_kwargs,
-    team_size,
-    validate_config,
 )
 from sb3_macd.training.models import (
     apply_schedules,
@@ -56,11 +53,10 @@ from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, 
 from sb3_macd.training.shaping import CoverageBonus, SuccessBonus
 
 __all__ = [
-    "CONFIG_DIR", "CoverageBonus", "DEFAULTS", "METHODS", "PeriodicCheckpoint", "StopOnRequest", "SuccessBonus",
-    "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainingInterrupted", "VALIDATION_SEED", "ValidationEvaluation",
-    "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path", "evaluate_saved_model",
-    "finish_run", "load_config", "load_saved_model", "load_scenario_config", "load_vec_normalize", "model_candidates",
-    "override",
-    "parse_schedule", "prepare_run", "resume_model", "run_name", "run_stage", "stage_callbacks", "stage_kwargs",
-    "team_size", "train", "training_env", "validate_config", "warm_start",
+    "CONFIG_DIR", "CoverageBonus", "MERGED", "METHODS", "PeriodicCheckpoint", "SETTINGS", "StopOnRequest",
+    "SuccessBonus", "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainConfig", "TrainingInterrupted", "VALIDATION_SEED",
+    "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
+    "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",
+    "load_vec_normalize", "model_candidates", "parse_schedule", "prepare_run", "resume_model", "run_stage",
+    "stage_callbacks", "train", "training_env", "warm_start",
 ]  # fmt: skip

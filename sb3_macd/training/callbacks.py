@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from sb3_macd.evaluation import run_episodes
 from sb3_macd.runs import RunDir, Segments, StopRequest, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
+from sb3_macd.training.config import TrainConfig
 
 #: what a checkpoint records beside the model (the curriculum stage, the productive minutes)
 RunState = Callable[[], dict[str, Any]]
@@ -224,7 +225,7 @@ class StageCallbacks:
 
 def stage_callbacks(
     run_dir: pathlib.Path,
-    config: dict[str, Any],
+    config: TrainConfig,
     env_kwargs: dict[str, Any],
     team_size: int,
     stage: int,
@@ -241,14 +242,14 @@ def stage_callbacks(
         return {"stage": stage, "wall_time_min": round(segments.productive_minutes(), 2)}
 
     evaluation = ValidationEvaluation(
-        run_dir, config["env"], env_kwargs, team_size, config["eval_freq"], config["eval_episodes"],
+        run_dir, config.env, env_kwargs, team_size, config.eval_freq, config.eval_episodes,
         stop_at_success=stop_at_success, run_state=run_state, minutes=segments.productive_minutes,
         on_evaluation=on_evaluation,
     )  # fmt: skip
     return StageCallbacks(
         evaluation=evaluation,
-        clock=WallClock(segments, config["max_minutes"]),
-        checkpoint=PeriodicCheckpoint(run_dir / "checkpoints", config["checkpoint_freq"], run_state, segments.update),
+        clock=WallClock(segments, config.max_minutes),
+        checkpoint=PeriodicCheckpoint(run_dir / "checkpoints", config.checkpoint_freq, run_state, segments.update),
         stop=StopOnRequest(stop),
-        progress=SuccessProgressBar(config["total_timesteps"], evaluation) if progress else None,
+        progress=SuccessProgressBar(config.total_timesteps, evaluation) if progress else None,
     )

@@ -1,10 +1,18 @@
-"""Training configs: the settings of a run (``DEFAULTS``), read from YAML over the defaults and validated."""
+"""Training configs: :class:`TrainConfig`, the typed settings of a run, read from YAML and validated.
+
+One config is shared by ``train.py``, ``--sweep`` cells and ``--tune`` trials: each reads a YAML file over the
+defaults (:func:`load_config`), changes it by the one override rule (:meth:`TrainConfig.override`), and every
+config that exists has passed :meth:`TrainConfig.validate`. ``to_dict()`` is what ``config.yaml`` holds.
+"""
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 import pathlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import yaml
@@ -16,119 +24,217 @@ CONFIG_DIR = pathlib.Path(__file__).parents[1] / "configs"
 METHODS = {"macd": "cdn", "transfer": "range", "full": "full", "none": "none"}
 #: The team-size argument of each scenario (what --n-agents, --curriculum and cross-N loading change).
 TEAM_SIZE_KEY = {name: cls.team_key for name, cls in SCENARIOS.items()}
-DEFAULTS: dict[str, Any] = {
-    "env": "navigation",
-    "env_kwargs": {},
-    "method": "macd",
-    "seed": 0,
-    "n_envs": 32,
-    "total_timesteps": 1_000_000,
-    "policy_kwargs": {},
-    "algo_kwargs": {},
-    "eval_freq": 100_000,
-    "eval_episodes": 50,
-    "checkpoint_freq": 250_000,
-    "curriculum": None,
-    "curriculum_threshold": 0.9,
-    # End the run early (SB3's StopTrainingOnRewardThreshold, on success): once evaluation success at the last
-    # stage reaches this, and once this many minutes of wall-clock produced the model (recipe studies).
-    "stop_success": None,
-    "max_minutes": None,
-    # Train on rewards divided by a running std of the discounted return (SB3's VecNormalize, no obs
-    # normalisation). The value targets then stay O(1), so the value loss does not swamp the shared
-    # network's gradient under max_grad_norm. Evaluation always reports raw rewards.
-    "normalize_reward": True,
-    # Training-only bonus added to the team reward when an episode succeeds (0: the scenario's reward as is).
-    # Evaluation never sees it: tables always report the scenario's own reward.
-    "success_bonus": 0.0,
-    # Training-only, navigation: this times the fraction of landmarks covered (< 0.1) added every step.
-    "coverage_bonus": 0.0,
-    "torch_threads": 2,
-}
+#: settings that are mappings: an override merges into them instead of replacing them
+MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
+_WHOLE = ("seed", "n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "torch_threads")
+_REAL = ("curriculum_threshold", "success_bonus", "coverage_bonus")
+_REAL_OR_NONE = ("stop_success", "max_minutes")
+
+
+@dataclass
+class TrainConfig:
+    """The settings of a training run. Construction validates them; change a config with :meth:`override`."""
+
+    #: the scenario (``navigation``, ``predator_prey``) and its keyword arguments (team size, ranges, prey, ...)
+    env: str = "navigation"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: ``macd`` (MACD-RL), ``transfer`` (attention over everyone in range), ``full`` or ``none`` (self-loops only)
+    method: str = "macd"
+    #: training env ``b`` plays seed ``seed + b``; must stay below the validation range
+    seed: int = 0
+    n_envs: int = 32
+    total_timesteps: int = 1_000_000
+    #: MACDPolicy's keyword arguments (the method's ``comm`` mode is added) and MACDPPO's (schedules such as
+    #: ``"lin_3e-4"`` allowed for ``learning_rate`` and ``clip_range``)
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: validation evaluation every ``eval_freq`` steps over ``eval_episodes`` episodes; checkpoints every
+    #: ``checkpoint_freq`` steps
+    eval_freq: int = 100_000
+    eval_episodes: int = 50
+    checkpoint_freq: int = 250_000
+    #: team sizes trained in turn; each stage moves on once validation success reaches ``curriculum_threshold``
+    curriculum: list[int] | None = None
+    curriculum_threshold: float = 0.9
+    #: end the run early (SB3's StopTrainingOnRewardThreshold, on success) once validation success at the last
+    #: stage reaches this, and once this many minutes of wall-clock produced the model (recipe studies)
+    stop_success: float | None = None
+    max_minutes: float | None = None
+    #: train on rewards divided by a running std of the discounted return (SB3's VecNormalize, no obs
+    #: normalisation): the value targets stay O(1). Evaluation always reports raw rewards.
+    normalize_reward: bool = True
+    #: training-only bonus added to the team reward when an episode succeeds (evaluation never sees it)
+    success_bonus: float = 0.0
+    #: training-only, navigation: this times the fraction of landmarks covered (< 0.1) added every step
+    coverage_bonus: float = 0.0
+    torch_threads: int = 2
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @classmethod
+    def from_dict(cls, settings: Mapping[str, Any], where: str = "config") -> TrainConfig:
+        """A config from a mapping of settings over the defaults; an unknown setting is a ``ValueError``."""
+        if isinstance(settings, TrainConfig):
+            return settings.copy()
+        if not isinstance(settings, Mapping):
+            raise ValueError(f"{where}: expected a mapping of settings, got {type(settings).__name__}")
+        unknown = sorted(set(settings) - set(SETTINGS))
+        if unknown:
+            raise ValueError(f"{where}: unknown settings {unknown}; known: {sorted(SETTINGS)}")
+        return cls(**copy.deepcopy(dict(settings)))
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike) -> TrainConfig:
+        """Read a YAML file of settings over the defaults."""
+        path = pathlib.Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"config file {path} not found")
+        try:
+            loaded = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as error:
+            mark = getattr(error, "problem_mark", None)
+            at = f" (line {mark.line + 1})" if mark is not None else ""
+            raise ValueError(f"{path}: not valid YAML{at}: {getattr(error, 'problem', error)}") from None
+        if not isinstance(loaded, dict):
+            raise ValueError(f"{path}: expected a mapping of settings, got {type(loaded).__name__}")
+        try:
+            return cls.from_dict(loaded, where=str(path))
+        except (TypeError, ValueError) as error:
+            message = str(error)
+            raise ValueError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as plain data (what ``config.yaml`` holds)."""
+        return dataclasses.asdict(self)
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False)
+
+    def copy(self) -> TrainConfig:
+        return copy.deepcopy(self)
+
+    def override(self, settings: Mapping[str, Any] | None = None, team: Mapping[str, int] | None = None) -> TrainConfig:
+        """A new config with overrides, by the one rule that train.py's flags, sweep cells and searches share.
+
+        ``settings`` replace settings (the mappings in :data:`MERGED` are merged key by key; a dotted key such as
+        ``algo_kwargs.learning_rate`` sets one entry); ``team`` sets the team-size arguments in ``env_kwargs``, and
+        an explicit team size wins over the config's curriculum unless the settings give a ``curriculum`` too.
+        Unknown settings are a ``ValueError``.
+        """
+        data = self.to_dict()
+        settings = dict(settings or {})
+        for key, value in settings.items():
+            head, _, entry = key.partition(".")
+            if head not in SETTINGS or (entry and head not in MERGED):
+                raise ValueError(f"unknown setting {key!r}; known: {sorted(SETTINGS)} (or <mapping>.<name>: {MERGED})")
+            value = value.item() if hasattr(value, "item") else copy.deepcopy(value)  # numpy scalars from searchers
+            if entry:
+                data[head][entry] = value
+            elif head in MERGED:
+                if not isinstance(value, Mapping):
+                    raise ValueError(f"{head} must be a mapping, got {value!r}")
+                data[head] = {**data[head], **value}
+            else:
+                data[head] = value
+        if team:
+            data["env_kwargs"] = {**data["env_kwargs"], **team}
+            if "curriculum" not in settings:
+                data["curriculum"] = None  # an explicit team size wins over the config's curriculum
+        return TrainConfig(**data)
+
+    def validate(self) -> None:
+        """Check every setting, with errors that say what is expected (whole numbers become ``int``)."""
+        scenario_class(self.env)  # raises for an unknown scenario
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {sorted(METHODS)}")
+        for key in MERGED:
+            if not isinstance(getattr(self, key), dict):
+                raise ValueError(f"{key} must be a mapping of names to values, got {getattr(self, key)!r}")
+        for key in _WHOLE:
+            setattr(self, key, _whole(key, getattr(self, key)))
+        for key in _REAL:
+            setattr(self, key, _real(key, getattr(self, key)))
+        for key in _REAL_OR_NONE:
+            value = getattr(self, key)
+            setattr(self, key, None if value is None else _real(key, value))
+        for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "torch_threads"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
+        if not isinstance(self.normalize_reward, bool):
+            raise ValueError(f"normalize_reward must be true or false, got {self.normalize_reward!r}")
+        if self.stop_success is not None and not 0 < self.stop_success <= 1:
+            raise ValueError(f"stop_success must be a success rate in (0, 1], got {self.stop_success}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes must be > 0, got {self.max_minutes}")
+        check_training_seed(self.seed, self.n_envs)
+        if self.coverage_bonus and self.env != "navigation":
+            raise ValueError("coverage_bonus applies to navigation only")
+        if self.curriculum is not None:
+            self.curriculum = _team_sizes(self.curriculum)
+
+    @property
+    def scenario(self) -> Any:
+        return scenario_class(self.env)
+
+    @property
+    def team_size(self) -> int:
+        """The team size of the config's own ``env_kwargs`` (the last stage's without a curriculum)."""
+        return self.scenario.team_size(self.env_kwargs)
+
+    @property
+    def team_label(self) -> str:
+        """``15`` or ``5v2``: the team of the last stage (the curriculum's last size, if any)."""
+        return self.scenario.team_label(self.stage_kwargs(self.curriculum[-1] if self.curriculum else None))
+
+    @property
+    def run_name(self) -> str:
+        """``navigation_n6_macd_s0``, ``predator_prey_5v2_transfer_s1``: the default run folder's name."""
+        label = self.scenario.team_label(self.env_kwargs)
+        team = f"n{label}" if label.isdigit() else label
+        return f"{self.env}_{team}_{self.method}_s{self.seed}"
+
+    def stage_kwargs(self, size: int | None) -> dict[str, Any]:
+        """The scenario arguments of a curriculum stage of team size ``size`` (None: the config's own)."""
+        kwargs = dict(self.env_kwargs)
+        if size is not None:
+            kwargs[self.scenario.team_key] = size
+        return kwargs
+
+
+#: the names of a config's settings
+SETTINGS = tuple(f.name for f in dataclasses.fields(TrainConfig))
+
+
+def _whole(key: str, value: Any) -> int:
+    whole = isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+    if isinstance(value, bool) or not whole:
+        raise ValueError(f"{key} must be a whole number, got {value!r}")
+    return int(value)
+
+
+def _team_sizes(sizes: Any) -> list[int]:
+    if not isinstance(sizes, (list, tuple)) or not sizes:
+        raise ValueError(f"curriculum must list team sizes >= 1, got {sizes!r}")
+    whole = [_whole("curriculum", n) for n in sizes]
+    if min(whole) < 1:
+        raise ValueError(f"curriculum must list team sizes >= 1, got {whole}")
+    return whole
+
+
+def _real(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{key} must be a number, got {value!r}")
+    return float(value)
 
 
 def default_config_path(env: str, method: str) -> pathlib.Path:
     return CONFIG_DIR / f"{env}_{method}.yaml"
 
 
-def load_config(path: str | os.PathLike | None = None, env: str = "navigation", method: str = "macd") -> dict[str, Any]:
+def load_config(path: str | os.PathLike | None = None, env: str = "navigation", method: str = "macd") -> TrainConfig:
     """Read a YAML config (the shipped ``configs/<env>_<method>.yaml`` when ``path`` is None) over the defaults."""
-    path = pathlib.Path(path) if path is not None else default_config_path(env, method)
-    if not path.is_file():
-        raise FileNotFoundError(f"config file {path} not found")
-    try:
-        loaded = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as error:
-        where = getattr(error, "problem_mark", None)
-        at = f" (line {where.line + 1})" if where is not None else ""
-        raise ValueError(f"{path}: not valid YAML{at}: {getattr(error, 'problem', error)}") from None
-    if not isinstance(loaded, dict):
-        raise ValueError(f"{path}: expected a mapping of settings, got {type(loaded).__name__}")
-    unknown = sorted(set(loaded) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"{path}: unknown settings {unknown}; known: {sorted(DEFAULTS)}")
-    config = copy.deepcopy(DEFAULTS)
-    config.update(loaded)
-    return validate_config(config)
-
-
-def validate_config(config: dict[str, Any]) -> dict[str, Any]:
-    """Check names early, with errors that say what is expected."""
-    scenario_class(config["env"])  # raises for an unknown scenario
-    for key in ("env_kwargs", "policy_kwargs", "algo_kwargs"):
-        if not isinstance(config[key], dict):
-            raise ValueError(f"{key} must be a mapping of names to values, got {config[key]!r}")
-    if config["method"] not in METHODS:
-        raise ValueError(f"unknown method {config['method']!r}; expected one of {sorted(METHODS)}")
-    for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq"):
-        if int(config[key]) < 1:
-            raise ValueError(f"{key} must be >= 1, got {config[key]}")
-    if config["stop_success"] is not None and not 0 < float(config["stop_success"]) <= 1:
-        raise ValueError(f"stop_success must be a success rate in (0, 1], got {config['stop_success']}")
-    if config["max_minutes"] is not None and not float(config["max_minutes"]) > 0:
-        raise ValueError(f"max_minutes must be > 0, got {config['max_minutes']}")
-    check_training_seed(config["seed"], config["n_envs"])
-    if config["coverage_bonus"] and config["env"] != "navigation":
-        raise ValueError("coverage_bonus applies to navigation only")
-    if config["curriculum"] is not None:
-        sizes = [int(n) for n in config["curriculum"]]
-        if not sizes or min(sizes) < 1:
-            raise ValueError(f"curriculum must list team sizes >= 1, got {config['curriculum']}")
-        config["curriculum"] = sizes
-    return config
-
-
-#: settings that are mappings: an override merges into them instead of replacing them
-MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
-
-
-def override(
-    config: dict[str, Any],
-    settings: dict[str, Any] | None = None,
-    team: dict[str, int] | None = None,
-) -> dict[str, Any]:
-    """``config`` with overrides, by the rules train.py's flags and sweep cells share, then validated.
-
-    ``settings`` replace config settings (the mappings in :data:`MERGED` are merged key by key); ``team`` sets the
-    team-size arguments in ``env_kwargs``, and an explicit team size wins over the config's curriculum unless the
-    settings give a ``curriculum`` too. Unknown settings are a ``ValueError``.
-    """
-    config = copy.deepcopy(config)
-    for key, value in (settings or {}).items():
-        if key not in DEFAULTS:
-            raise ValueError(f"unknown setting {key!r}; known: {sorted(DEFAULTS)}")
-        if key in MERGED:
-            if not isinstance(value, dict):
-                raise ValueError(f"{key} must be a mapping, got {value!r}")
-            config[key] = {**config[key], **value}
-        else:
-            config[key] = copy.deepcopy(value)
-    if team:
-        config["env_kwargs"] = {**config["env_kwargs"], **team}
-        if "curriculum" not in (settings or {}):
-            config["curriculum"] = None  # an explicit team size wins over the config's curriculum
-    config["total_timesteps"] = int(config["total_timesteps"])
-    return validate_config(config)
+    return TrainConfig.from_yaml(path if path is not None else default_config_path(env, method))
 
 
 def parse_schedule(value: Any) -> Any:
@@ -137,22 +243,3 @@ def parse_schedule(value: Any) -> Any:
         start = float(value[4:])
         return lambda progress_remaining: progress_remaining * start
     return value
-
-
-def team_size(config: dict[str, Any]) -> int:
-    return scenario_class(config["env"]).team_size(config["env_kwargs"])
-
-
-def run_name(config: dict[str, Any]) -> str:
-    """``navigation_n6_macd_s0``, ``predator_prey_5v2_transfer_s1``: the default run folder's name."""
-    label = scenario_class(config["env"]).team_label(config["env_kwargs"])
-    team = f"n{label}" if label.isdigit() else label
-    return f"{config['env']}_{team}_{config['method']}_s{config['seed']}"
-
-
-def stage_kwargs(config: dict[str, Any], size: int | None) -> dict[str, Any]:
-    """The scenario arguments of a curriculum stage of team size ``size`` (None: the config's own)."""
-    kwargs = dict(config["env_kwargs"])
-    if size is not None:
-        kwargs[TEAM_SIZE_KEY[config["env"]]] = size
-    return kwargs

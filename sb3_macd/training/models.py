@@ -23,7 +23,7 @@ from sb3_macd.ppo import MACDPPO
 from sb3_macd.runs import NORMALIZER, read_run_state
 from sb3_macd.seeds import VALIDATION_SEED, check_selection_seed
 from sb3_macd.serialization import normalizer_from_state, read_data, read_extra
-from sb3_macd.training.config import METHODS, parse_schedule
+from sb3_macd.training.config import METHODS, TrainConfig, parse_schedule
 
 
 def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
@@ -44,16 +44,16 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
     return env
 
 
-def build_model(config: dict[str, Any], env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
+def build_model(config: TrainConfig, env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
     algo_kwargs, policy_kwargs = _config_kwargs(config)
     with _kwargs_errors():
         return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
 
 
-def _config_kwargs(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+def _config_kwargs(config: TrainConfig) -> tuple[dict[str, Any], dict[str, Any]]:
     """The config's MACDPPO and policy kwargs (schedules parsed, the method's comm mode), names checked."""
-    algo_kwargs = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
-    policy_kwargs = {"comm": METHODS[config["method"]], **config["policy_kwargs"]}
+    algo_kwargs = {k: parse_schedule(v) for k, v in config.algo_kwargs.items()}
+    policy_kwargs = {"comm": METHODS[config.method], **config.policy_kwargs}
     _check_kwargs(algo_kwargs, policy_kwargs)
     return algo_kwargs, policy_kwargs
 
@@ -68,7 +68,7 @@ def _kwargs_errors() -> Iterator[None]:
 
 
 def resume_model(
-    config: dict[str, Any], resume: Any, env: Any, run_dir: pathlib.Path, device: str, verbose: int, trusted: bool
+    config: TrainConfig, resume: Any, env: Any, run_dir: pathlib.Path, device: str, verbose: int, trusted: bool
 ) -> MACDPPO:
     """Load ``resume`` to continue with the config's hyperparameters, not the checkpoint's (as rl-zoo3 does).
 
@@ -138,7 +138,7 @@ def _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs) ->
         "MACDPolicy",
         env,
         policy_kwargs=policy_kwargs,
-        seed=config["seed"],
+        seed=config.seed,
         tensorboard_log=str(run_dir / "tb"),
         verbose=verbose,
         device=device,
@@ -146,9 +146,9 @@ def _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs) ->
     )
 
 
-def apply_schedules(model: MACDPPO, config: dict[str, Any]) -> None:
+def apply_schedules(model: MACDPPO, config: TrainConfig) -> None:
     """Set the learning-rate and clip-range schedules from the config (a safely loaded model has constants)."""
-    algo = config["algo_kwargs"]
+    algo = config.algo_kwargs
     model.learning_rate = parse_schedule(algo.get("learning_rate", 3e-4))
     model._setup_lr_schedule()
     model.clip_range = FloatSchedule(parse_schedule(algo.get("clip_range", 0.2)))

@@ -8,7 +8,6 @@ seeds and writes ``training.json`` and the model card. See :mod:`sb3_macd.runs` 
 
 from __future__ import annotations
 
-import copy
 import json
 import os
 import pathlib
@@ -16,18 +15,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import torch as th
-import yaml
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from sb3_macd import runs
-from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import results_table, run_episodes
 from sb3_macd.ppo import MACDPPO
 from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
 from sb3_macd.training.callbacks import stage_callbacks
-from sb3_macd.training.config import stage_kwargs, team_size, validate_config
+from sb3_macd.training.config import TrainConfig
 from sb3_macd.training.models import build_model, load_scenario_config, resume_model, warm_start
 from sb3_macd.training.shaping import shaped
 
@@ -36,7 +33,7 @@ from sb3_macd.training.shaping import shaped
 class PreparedRun:
     """A run checked and built in memory: its config, curriculum and first model; nothing written yet."""
 
-    config: dict[str, Any]
+    config: TrainConfig
     run_dir: pathlib.Path
     sizes: list[int | None]  #: the curriculum's team sizes ([None]: the config's own)
     stage: int  #: the stage to start (resume: the checkpoint's)
@@ -45,26 +42,26 @@ class PreparedRun:
 
     def stage_env(self, index: int, reward_stats: Any = None) -> Any:
         """The training VecEnv of stage ``index``: monitored, shaped, reward-normalised as the config says."""
-        return training_env(self.config, stage_kwargs(self.config, self.sizes[index]), reward_stats)
+        return training_env(self.config, self.config.stage_kwargs(self.sizes[index]), reward_stats)
 
 
-def training_env(config: dict[str, Any], env_kwargs: dict[str, Any], reward_stats: Any = None) -> Any:
+def training_env(config: TrainConfig, env_kwargs: dict[str, Any], reward_stats: Any = None) -> Any:
     """``n_envs`` teams of the scenario; ``VecMonitor`` records the scenario's own returns, lengths and success
     (before shaping); then the shaping wrappers and SB3's ``VecNormalize`` on rewards (``reward_stats``: a
     running mean-std to continue from)."""
-    env = make_vec_env(config["env"], config["n_envs"], seed=config["seed"], **env_kwargs)
+    env = make_vec_env(config.env, config.n_envs, seed=config.seed, **env_kwargs)
     env = VecMonitor(env, info_keywords=("is_success",))
-    env = shaped(env, config["success_bonus"], config["coverage_bonus"])
-    if not config["normalize_reward"]:
+    env = shaped(env, config.success_bonus, config.coverage_bonus)
+    if not config.normalize_reward:
         return env
-    env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(config["algo_kwargs"].get("gamma", 0.99)))
+    env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(config.algo_kwargs.get("gamma", 0.99)))
     if reward_stats is not None:
         env.ret_rms = reward_stats
     return env
 
 
 def prepare_run(
-    config: dict[str, Any],
+    config: TrainConfig | dict[str, Any],
     run_dir: pathlib.Path,
     resume: str | os.PathLike | None,
     init_from: str | os.PathLike | None,
@@ -74,25 +71,25 @@ def prepare_run(
     overwrite: bool,
 ) -> PreparedRun:
     """Every check that can fail on bad input, and the first model, in memory, before the folder is touched."""
-    config = validate_config(copy.deepcopy(config))
+    config = TrainConfig.from_dict(config)  # a copy, validated
     if resume is not None and init_from is not None:
         raise ValueError("--resume continues a run and --init-from starts a new one: pass only one of them")
-    th.set_num_threads(int(config["torch_threads"]))
+    th.set_num_threads(config.torch_threads)
     runs.check_run_dir(run_dir, resume, overwrite)
-    sizes: list[int | None] = list(config["curriculum"]) if config["curriculum"] else [None]
+    sizes: list[int | None] = list(config.curriculum) if config.curriculum else [None]
     stage, run_state, reward_stats = 0, {}, None
     if resume is not None:
         run_state = runs.read_run_state(resume) or {}
         stage = min(int((load_scenario_config(resume) or {}).get("stage", run_state.get("stage", 0))), len(sizes) - 1)
-        if config["normalize_reward"]:
+        if config.normalize_reward:
             reward_stats = runs.read_checkpoint_normalizer(resume)
             if reward_stats is None:
                 legacy = pathlib.Path(resume).with_name(pathlib.Path(resume).stem + ".vecnormalize.pkl")
                 hint = f" ({legacy.name} is an old pickle, not read: pickles can run code)" if legacy.is_file() else ""
                 raise ValueError(f"{resume} carries no reward normaliser{hint}: resuming would restart it")
-    env = training_env(config, stage_kwargs(config, sizes[stage]), reward_stats)
-    largest = max((n for n in sizes if n is not None), default=team_size(config))
-    runs.check_memory({**config, "env_kwargs": stage_kwargs(config, largest)}, env.observation_space["obs"].shape[-1])
+    env = training_env(config, config.stage_kwargs(sizes[stage]), reward_stats)
+    largest = max((n for n in sizes if n is not None), default=config.team_size)
+    runs.check_memory(config.override(team={config.scenario.team_key: largest}), env.observation_space["obs"].shape[-1])
     if resume is not None:
         model = resume_model(config, resume, env, run_dir, device=device, verbose=verbose, trusted=trusted)
         model.tensorboard_purge_step = model.num_timesteps  # the killed segment's later events are dropped
@@ -121,15 +118,15 @@ def run_stage(
     if index > run.stage:
         previous = model.get_vec_normalize_env()
         model.set_env(run.stage_env(index, previous.ret_rms if previous is not None else None))
-    kwargs = stage_kwargs(config, run.sizes[index])
-    model.scenario_config = {"env": config["env"], "env_kwargs": kwargs, "method": config["method"], "stage": index}
-    remaining = int(config["total_timesteps"]) - model.num_timesteps
+    kwargs = config.stage_kwargs(run.sizes[index])
+    model.scenario_config = {"env": config.env, "env_kwargs": kwargs, "method": config.method, "stage": index}
+    remaining = config.total_timesteps - model.num_timesteps
     if remaining <= 0:
         return "nothing_left"
     last_stage = index == len(run.sizes) - 1
     callbacks = stage_callbacks(
-        run.run_dir, config, kwargs, scenario_class(config["env"]).team_size(kwargs), index, segments, stop,
-        stop_at_success=config["stop_success"] if last_stage else config["curriculum_threshold"],
+        run.run_dir, config, kwargs, config.scenario.team_size(kwargs), index, segments, stop,
+        stop_at_success=config.stop_success if last_stage else config.curriculum_threshold,
         progress=progress, on_evaluation=on_evaluation,
     )  # fmt: skip
     model.learn(remaining, callback=callbacks.as_list(), reset_num_timesteps=False, tb_log_name="run")
@@ -141,20 +138,20 @@ def run_stage(
         print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
         raise TrainingInterrupted(path)
     if callbacks.clock.out_of_time:
-        print(f"\nmax_minutes {config['max_minutes']} reached at {model.num_timesteps} timesteps")
+        print(f"\nmax_minutes {config.max_minutes} reached at {model.num_timesteps} timesteps")
         return "max_minutes"
     if callbacks.evaluation.reached_threshold:
         if last_stage:
-            print(f"\nstop_success {config['stop_success']} reached at {model.num_timesteps} timesteps")
+            print(f"\nstop_success {config.stop_success} reached at {model.num_timesteps} timesteps")
         return "threshold"
     if not last_stage:
-        print(f"team size {run.sizes[index]} did not reach success {config['curriculum_threshold']}; curriculum stops here")
+        print(f"team size {run.sizes[index]} did not reach success {config.curriculum_threshold}; curriculum stops here")
         return "no_threshold"
     return None
 
 
 def train(
-    config: dict[str, Any],
+    config: TrainConfig | dict[str, Any],
     run_dir: str | os.PathLike,
     resume: str | os.PathLike | None = None,
     init_from: str | os.PathLike | None = None,
@@ -165,7 +162,8 @@ def train(
     overwrite: bool = False,
     on_evaluation: Any = None,
 ) -> pathlib.Path:
-    """Train as ``config`` says into ``run_dir``; return the path of the final model.
+    """Train as ``config`` says (a :class:`TrainConfig`, or a mapping of its settings) into ``run_dir``; return
+    the path of the final model.
 
     With a curriculum, each stage trains at its team size until evaluation success reaches
     ``curriculum_threshold``, then the next stage starts from the same weights; the last stage runs to
@@ -188,7 +186,7 @@ def train(
     lock = runs.lock_run_dir(run_dir)  # one process per run folder: a second one is refused here
     try:
         runs.claim_run_dir(run_dir, resume, overwrite)
-        atomic_write(run_dir / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+        atomic_write(RunDir(run_dir).config_file, config.to_yaml().encode())
         if resume is not None:
             runs.truncate_evaluations(run_dir, model.num_timesteps)
         segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run.run_state.get("wall_time_min", 0.0)))
@@ -216,19 +214,19 @@ def train(
 
 
 def finish_run(
-    run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, incomplete: bool, stopped_by: str | None = None
+    run_dir: pathlib.Path, config: TrainConfig, model: MACDPPO, incomplete: bool, stopped_by: str | None = None
 ) -> None:
     """Evaluate the final model on the validation seeds, record it in training.json, and write the model card."""
     kwargs = model.scenario_config["env_kwargs"]
-    result = run_episodes(model, config["env"], kwargs, config["eval_episodes"], seed=VALIDATION_SEED, name="model")
+    result = run_episodes(model, config.env, kwargs, config.eval_episodes, seed=VALIDATION_SEED, name="model")
     summary = result.summary()
     path = RunDir(run_dir).training_file
     record = json.loads(path.read_text())
     record.update(
-        team_size=scenario_class(config["env"]).team_size(kwargs),
+        team_size=config.scenario.team_size(kwargs),
         curriculum_incomplete=bool(incomplete),
         stopped_by=stopped_by,  # "max_minutes", "stop_success" or None (the timesteps ran out)
-        curriculum_threshold=config["curriculum_threshold"],
+        curriculum_threshold=config.curriculum_threshold,
         final_evaluation={
             "episodes": int(summary["episodes"]),
             "success": summary["success_mean"] / 100,
@@ -242,21 +240,21 @@ def finish_run(
     write_model_card(run_dir, config, model, record, results_table([result]))
 
 
-def write_model_card(run_dir: pathlib.Path, config: dict[str, Any], model: MACDPPO, record: dict, table: str) -> None:
+def write_model_card(run_dir: pathlib.Path, config: TrainConfig, model: MACDPPO, record: dict, table: str) -> None:
     """``README.md`` in the run folder: what was trained, how, how well, and how to load it."""
     method = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all agents", "none": "no communication"}
     kwargs = model.scenario_config["env_kwargs"]
     lines = [
         f"# {run_dir.name}",
         "",
-        f"**{method[config['method']]}** on **{config['env']}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
+        f"**{method[config.method]}** on **{config.env}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
         f" trained by `train.py` (sb3-macd) for {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min"
         f" ({record['machine']}).",
         "",
     ]
     if record["curriculum_incomplete"]:
         lines += [
-            f"The curriculum {config['curriculum']} stopped at team size {record['team_size']}: this model is trained "
+            f"The curriculum {config.curriculum} stopped at team size {record['team_size']}: this model is trained "
             "for that size.",
             "",
         ]
@@ -272,7 +270,7 @@ def write_model_card(run_dir: pathlib.Path, config: dict[str, Any], model: MACDP
         "```python",
         "from sb3_macd import MACDPPO, make_vec_env",
         "",
-        f'env = make_vec_env("{config["env"]}", 4, {", ".join(f"{k}={v!r}" for k, v in kwargs.items())})',
+        f'env = make_vec_env("{config.env}", 4, {", ".join(f"{k}={v!r}" for k, v in kwargs.items())})',
         f'model = MACDPPO.load("{run_dir.name}/model.zip", env=env)  # PPO.load works too, for acting',
         "actions, _ = model.predict(env.reset(), deterministic=True)",
         "```",
@@ -280,7 +278,7 @@ def write_model_card(run_dir: pathlib.Path, config: dict[str, Any], model: MACDP
         "## Recipe (`config.yaml`)",
         "",
         "```yaml",
-        yaml.safe_dump(config, sort_keys=False).strip(),
+        config.to_yaml().strip(),
         "```",
     ]
     (run_dir / "README.md").write_text("\n".join(lines) + "\n")
