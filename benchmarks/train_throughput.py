@@ -21,7 +21,7 @@ from results_md import benchmark_parser, machine, publish
 from stable_baselines3 import PPO
 
 from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.training import CONFIG_DIR
+from sb3_macd.training import CONFIG_DIR, parse_schedule
 
 POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32", "floor")
 # Variants beside the comm modes: MACD-RL at hidden 32 (the width trade-off), and the floor of any policy that
@@ -42,11 +42,11 @@ PPO_KWARGS = set(inspect.signature(PPO.__init__).parameters)
 
 def build(policy: str, n_agents: int, config: dict):
     env = make_vec_env("navigation", N_ENVS[n_agents] or config["n_envs"], seed=0, n_agents=n_agents)
-    algo = {k: v for k, v in config["algo_kwargs"].items() if k in PPO_KWARGS}  # plain PPO: no MACD-RL terms
+    every = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}  # "lin_1e-3" -> a schedule
     if policy == "mlp":
-        return PPO("MultiInputPolicy", env, seed=0, **algo)
+        return PPO("MultiInputPolicy", env, seed=0, **{k: v for k, v in every.items() if k in PPO_KWARGS})
     policy_kwargs = {**config["policy_kwargs"], "comm": policy, **VARIANTS.get(policy, {})}
-    return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=policy_kwargs, **config["algo_kwargs"])
+    return MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=policy_kwargs, **every)
 
 
 def main() -> None:

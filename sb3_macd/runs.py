@@ -47,11 +47,19 @@ RUN_FILE = "run.json"
 TRAINING_FILE = "training.json"
 EVALUATIONS_FILE = "evaluations.jsonl"
 CONFIG_FILE = "config.yaml"
+MODEL_FILE = "model.zip"
+BEST_MODEL_FILE = "best_model.zip"
+BEST_RECORD_FILE = "best_model.json"
+CHECKPOINTS = "checkpoints"
+#: a sweep cell's files: its result (with the chosen model), or the error that ended it
+SWEEP_CELL_FILE = "sweep_cell.json"
+SWEEP_FAILED_FILE = "sweep_failed.json"
+CHOSEN_MODEL_FILE = "chosen_model.zip"
 NORMALIZER = "sb3_macd/normalizer.json"
 RUN_STATE = "sb3_macd/run_state.json"
 #: what makes a folder a run's (anything else in it is left alone)
-RUN_CONTENT = (RUN_FILE, CONFIG_FILE, "model.zip", "best_model.zip", "best_model.json", "checkpoints",
-               EVALUATIONS_FILE, TRAINING_FILE, "tb", "README.md")  # fmt: skip
+RUN_CONTENT = (RUN_FILE, CONFIG_FILE, MODEL_FILE, BEST_MODEL_FILE, BEST_RECORD_FILE, CHECKPOINTS, EVALUATIONS_FILE,
+               TRAINING_FILE, "tb", "README.md")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +68,8 @@ class RunDir:
 
     ``run.json`` (what started it), ``config.yaml`` (the resolved config), ``training.json`` (timesteps, team size,
     wall-clock segments, final evaluation), ``evaluations.jsonl`` (one line per evaluation during training),
-    ``checkpoints/``, ``model.zip``, ``best_model.zip``, ``tb/``, ``README.md`` (the model card).
+    ``checkpoints/``, ``model.zip``, ``best_model.zip`` with ``best_model.json``, ``tb/``, ``README.md`` (the
+    model card); in a sweep, ``sweep_cell.json`` (the cell's result) and ``chosen_model.zip``, or ``sweep_failed.json``.
     """
 
     path: pathlib.Path
@@ -83,6 +92,42 @@ class RunDir:
     @property
     def evaluations_file(self) -> pathlib.Path:
         return self.path / EVALUATIONS_FILE
+
+    @property
+    def model_file(self) -> pathlib.Path:
+        return self.path / MODEL_FILE
+
+    @property
+    def best_model_file(self) -> pathlib.Path:
+        return self.path / BEST_MODEL_FILE
+
+    @property
+    def best_record_file(self) -> pathlib.Path:
+        return self.path / BEST_RECORD_FILE
+
+    @property
+    def checkpoints_dir(self) -> pathlib.Path:
+        return self.path / CHECKPOINTS
+
+    @property
+    def sweep_cell_file(self) -> pathlib.Path:
+        return self.path / SWEEP_CELL_FILE
+
+    @property
+    def sweep_failed_file(self) -> pathlib.Path:
+        return self.path / SWEEP_FAILED_FILE
+
+    @property
+    def chosen_model_file(self) -> pathlib.Path:
+        return self.path / CHOSEN_MODEL_FILE
+
+    def checkpoints(self) -> list[pathlib.Path]:
+        """The periodic checkpoints ``ckpt_<timesteps>.zip``, oldest first."""
+        return sorted(self.checkpoints_dir.glob("ckpt_*.zip"), key=lambda p: int(p.stem.split("_")[-1]))
+
+    def sweep_cell(self) -> dict[str, Any] | None:
+        """``sweep_cell.json`` (a finished sweep cell's result), or None."""
+        return json.loads(self.sweep_cell_file.read_text()) if self.sweep_cell_file.is_file() else None
 
     def is_run(self) -> bool:
         """True for a folder that train.py made (its run.json or config.yaml is there)."""

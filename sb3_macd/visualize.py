@@ -15,7 +15,7 @@ from sb3_macd.envs.base import Scenario
 from sb3_macd.envs.render import render_frame
 from sb3_macd.evaluation import EVAL_SEED, policy_pass
 from sb3_macd.extras import require
-from sb3_macd.runs import read_jsonl
+from sb3_macd.runs import RunDir, read_jsonl
 
 #: what --render and --attention accept
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -230,7 +230,7 @@ def read_evaluations(model_path: str | pathlib.Path) -> list[dict[str, Any]]:
     """The ``evaluations.jsonl`` of the run a model belongs to (beside it, or one folder up for checkpoints)."""
     model_path = pathlib.Path(model_path)
     for folder in (model_path.parent, model_path.parent.parent):
-        candidate = folder / "evaluations.jsonl"
+        candidate = RunDir(folder).evaluations_file
         if candidate.is_file():
             return read_jsonl(candidate)
     sibling = model_path.with_name(model_path.stem + ".evaluations.jsonl")  # models/<name>.evaluations.jsonl

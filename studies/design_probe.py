@@ -26,7 +26,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, check_section, update_section  # noqa: E402
 
-from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 
 RECORDS = ROOT / "studies" / "records"
 #: probe folder -> what it asks, and what each cell changes
@@ -183,8 +183,8 @@ def main() -> None:
             for run in sorted((ROOT / "runs" / probe).glob("*/evaluations.jsonl")):  # design_n6_v1: kept already
                 (RECORDS / probe).mkdir(parents=True, exist_ok=True)
                 shutil.copy(run, RECORDS / probe / f"{run.parent.name}.evaluations.jsonl")
-                if (run.parent / "training.json").is_file():
-                    shutil.copy(run.parent / "training.json", RECORDS / probe / f"{run.parent.name}.training.json")
+                if RunDir(run.parent).training_file.is_file():
+                    shutil.copy(RunDir(run.parent).training_file, RECORDS / probe / f"{run.parent.name}.training.json")
         rows = cell_rows(probe)
         if not rows:
             continue

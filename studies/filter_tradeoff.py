@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))  # results_md
 from results_md import machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_episodes, welch_mark  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.training import TrainConfig, load_config, train  # noqa: E402
 
 OUT = ROOT / "runs" / "filter_tradeoff"
@@ -142,10 +143,11 @@ def edge_map_profile(model) -> dict | None:
 def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -> dict:
     config, init = cell_config(scenario, setting, timesteps, threads)
     run_dir = OUT / f"{scenario}_{setting}"
-    final = run_dir / "model.zip"
+    final = RunDir(run_dir).model_file
     if final.is_file():  # trained already: evaluate only
-        minutes = json.loads((run_dir / "training.json").read_text())["wall_time_min"]
-        config = config.override({"total_timesteps": json.loads((run_dir / "training.json").read_text())["timesteps"]})
+        record = RunDir(run_dir).training()
+        minutes = record["wall_time_min"]
+        config = config.override({"total_timesteps": record["timesteps"]})
     elif run_dir.exists():
         raise SystemExit(f"{run_dir} holds an unfinished run: remove it to rerun this cell")
     else:
@@ -391,7 +393,7 @@ def main() -> None:
 
         for path in sorted(STORE.glob("*.json")):
             record = json.loads(path.read_text())
-            model_path = OUT / f"{record['scenario']}_{record['setting']}" / "model.zip"
+            model_path = RunDir(OUT / f"{record['scenario']}_{record['setting']}").model_file
             if "edge_map" not in record and model_path.is_file():
                 record["edge_map"] = edge_map_profile(MACDPPO.load(model_path, device="cpu"))
                 path.write_text(json.dumps(record))

@@ -25,7 +25,7 @@ sys.path.insert(
 )  # results_md (and the paper scripts) beside it
 from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
 
-from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -40,7 +40,7 @@ def _slug(name: str) -> str:
 
 
 def evaluations(run_dir: pathlib.Path) -> dict[int, dict]:
-    return {int(r["timesteps"]): r for r in read_jsonl(run_dir / "evaluations.jsonl")}
+    return {int(r["timesteps"]): r for r in RunDir(run_dir).evaluations()}
 
 
 def tensorboard_means(run_dir: pathlib.Path, until: int) -> tuple[float, float]:
@@ -76,11 +76,11 @@ def main() -> None:
     runs["shipped-start chain (table1_shipped.yaml: from the shipped N=6 model)"] = args.shipped_chain / BASELINE
     for name, path in list(runs.items()):  # the run folders if present, else their copies in benchmarks/n15_probe
         kept = STORE / _slug(name)
-        if (path / "evaluations.jsonl").is_file():
+        if RunDir(path).evaluations_file.is_file():
             if args.collect:
                 shutil.rmtree(kept, ignore_errors=True)
                 shutil.copytree(path, kept, ignore=shutil.ignore_patterns("*.zip", ".lock"))
-        elif (kept / "evaluations.jsonl").is_file():
+        elif RunDir(kept).evaluations_file.is_file():
             runs[name] = kept
         else:
             del runs[name]

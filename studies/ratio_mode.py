@@ -23,7 +23,7 @@ sys.path.insert(
 )  # results_md (and the paper scripts) beside it
 from results_md import benchmark_parser, machine, publish  # noqa: E402
 
-from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 
 MODES = ("agent", "joint")
 
@@ -38,8 +38,7 @@ def run(args: tuple[str, int, int, int, int, str]) -> str:
         team={"n_agents": n_agents},  # one N throughout
     )  # fmt: skip
     run_dir = pathlib.Path(out) / f"{mode}_s{seed}"
-    if (run_dir / "evaluations.jsonl").exists():
-        (run_dir / "evaluations.jsonl").unlink()
+    RunDir(run_dir).evaluations_file.unlink(missing_ok=True)
     train(config, run_dir, progress=False)
     return str(run_dir)
 
@@ -61,7 +60,7 @@ def main() -> None:
             run_dirs = pool.map(run, jobs)
     curves: dict[str, dict[int, list[dict]]] = {mode: {} for mode in MODES}
     for (mode, *_), run_dir in zip(jobs, run_dirs):
-        for row in read_jsonl(pathlib.Path(run_dir) / "evaluations.jsonl"):
+        for row in RunDir(run_dir).evaluations():
             curves[mode].setdefault(row["timesteps"] // args.eval_freq * args.eval_freq, []).append(row)
     points = sorted(set(curves["agent"]) & set(curves["joint"]))
     lines = [

@@ -12,7 +12,6 @@ benchmarks/RESULTS.md: per recipe and method, minutes and steps to the first eva
 
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
@@ -21,7 +20,7 @@ sys.path.insert(
 )  # results_md (and the paper scripts) beside it
 from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
 
-from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
 from sb3_macd.training import TrainConfig  # noqa: E402
 
@@ -34,10 +33,11 @@ LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER"}
 
 def run_summary(run_dir: pathlib.Path) -> dict | None:
     """Time to the target and the curve of one run, or None if it has not started."""
-    evals = read_jsonl(run_dir / "evaluations.jsonl")
+    run = RunDir(run_dir)
+    evals = run.evaluations()
     if not evals:
         return None
-    record = json.loads((run_dir / "training.json").read_text())
+    record = run.training()
     final = [e for e in evals if e["team_size"] == FINAL_TEAM]
     hit = next((e for e in final if e["success"] >= TARGET), None)
     switch = next((e for e in evals if e["team_size"] == FINAL_TEAM), None)
@@ -159,8 +159,8 @@ def cognition_table(cells: list) -> list[str]:
         last = {key: curve[-1] for key, curve in read_tensorboard(c.run_dir, TB_KEYS).items()}  # [step, value]
         if len(last) < len(TB_KEYS):
             continue
-        done = c.run_dir / "sweep_cell.json"
-        chosen = f"{json.loads(done.read_text())['chosen']['kept_fraction']:.2f}" if done.is_file() else "-"
+        done = RunDir(c.run_dir).sweep_cell()
+        chosen = f"{done['chosen']['kept_fraction']:.2f}" if done else "-"
         values = " | ".join(f"{last[k][1]:.4f}" if "kl" in k else f"{last[k][1]:.2f}" for k in TB_KEYS)
         lines.append(f"| {c.name} | {last[TB_KEYS[0]][0]:,} | {values} | {chosen} |")
     return lines

@@ -264,3 +264,20 @@ def test_a_model_from_another_scenario_is_refused_even_when_widths_match(tmp_pat
     with pytest.raises(ValueError, match="trained on predator_prey"):
         MACDPPO.load(tmp_path / "m.zip", env=make_vec_env("navigation", 1, n_agents=3))
     assert os.path.exists(tmp_path / "m.zip")
+
+
+def test_a_run_folder_names_its_files_in_one_place(tmp_path):
+    from sb3_macd.runs import RUN_CONTENT, RunDir
+
+    run = RunDir(tmp_path)
+    named = [run.run_file, run.config_file, run.model_file, run.best_model_file, run.best_record_file,
+             run.checkpoints_dir, run.evaluations_file, run.training_file]  # fmt: skip
+    assert {p.name for p in named} <= set(RUN_CONTENT) and all(p.parent == tmp_path for p in named)
+    for steps in (1000, 200, 30):  # by timesteps, not by name
+        (run.checkpoints_dir / f"ckpt_{steps}.zip").parent.mkdir(exist_ok=True)
+        (run.checkpoints_dir / f"ckpt_{steps}.zip").write_bytes(b"")
+    (run.checkpoints_dir / "interrupted_500.zip").write_bytes(b"")
+    assert [p.name for p in run.checkpoints()] == ["ckpt_30.zip", "ckpt_200.zip", "ckpt_1000.zip"]
+    assert run.sweep_cell() is None and run.evaluations() == []
+    run.sweep_cell_file.write_text(json.dumps({"result": {"timesteps": 3}}))
+    assert run.sweep_cell() == {"result": {"timesteps": 3}}

@@ -20,7 +20,7 @@ import pathlib
 import shutil
 
 from sb3_macd.cli import OneLineErrorParser
-from sb3_macd.sweeps import DONE_FILE
+from sb3_macd.runs import RunDir
 from sb3_macd.training import VALIDATION_SEED, choose_model
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
@@ -33,18 +33,19 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     args = parser.parse_args()
-    if not (args.run / "training.json").is_file():
+    run = RunDir(args.run)
+    if not run.training_file.is_file():
         parser.error(f"{args.run} is not a finished run folder (no training.json): pass the folder train.py wrote")
     missing = [p for p in args.stages if not pathlib.Path(p).is_file()]
     if missing:
         parser.error(f"--stages: no such train.json record {missing[0]}")
-    record = json.loads((args.run / "training.json").read_text())
+    record = run.training()
     best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
-    shutil.copy(args.run / "config.yaml", HERE / f"{args.name}.yaml")
-    shutil.copy(args.run / "evaluations.jsonl", HERE / f"{args.name}.evaluations.jsonl")
+    shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
+    shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")
     stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages]
     train = {
         "timesteps": sum(int(s["timesteps"]) for s in stages) + best["timesteps"] - _start(record),
@@ -65,10 +66,9 @@ def main() -> None:
 def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict, list[dict]] | None:
     """The choice a finished sweep cell made by the same rule on ``episodes`` validation episodes, if any, and
     if the run still ends at the ``trained`` timesteps it was made at."""
-    done = run / DONE_FILE
-    if not done.is_file():
+    record = RunDir(run).sweep_cell()
+    if record is None:
         return None
-    record = json.loads(done.read_text())
     if int(record["pick_episodes"]) != episodes or int(record["result"]["timesteps"]) != int(trained):
         return None  # chosen on fewer episodes, or the run was trained further since
     return record["chosen"], record["candidates"]

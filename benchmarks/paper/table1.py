@@ -25,6 +25,7 @@ from oracle import run as oracle_run  # noqa: E402
 from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import newest_checkpoint, paper_tables  # noqa: E402
 from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model  # noqa: E402
 
@@ -63,7 +64,7 @@ def _chain_minutes(run: pathlib.Path) -> float:
     parent = cell.get("depends_on")
     if parent:
         parent_run = run.parent / parent
-        record = json.loads((parent_run / "sweep_cell.json").read_text())
+        record = RunDir(parent_run).sweep_cell()
         return _chain_minutes(parent_run) + float(record["result"]["wall_time_min"])
     init = cell.get("init_file")
     record = (ROOT / init).with_suffix(".train.json") if init else None

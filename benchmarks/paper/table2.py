@@ -24,6 +24,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # results_
 from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import paper_tables  # noqa: E402
 from sb3_macd.training import evaluate_saved_model  # noqa: E402
 
@@ -65,15 +66,15 @@ def collect(sweep: pathlib.Path) -> None:
     out = ROOT / "benchmarks" / "paper" / "prey"
     out.mkdir(exist_ok=True)
     for cell in json.loads((sweep / "cells.json").read_text()):
-        run = pathlib.Path(cell["run_dir"])
-        done = json.loads((run / "sweep_cell.json").read_text())
+        run = RunDir(cell["run_dir"])
+        done = run.sweep_cell()
         name = out / f"predator_prey_{cell['team']}_evade_{cell['method']}"
-        shutil.copy(run / "chosen_model.zip", name.with_suffix(".zip"))
-        shutil.copy(run / "config.yaml", name.with_suffix(".yaml"))
+        shutil.copy(run.chosen_model_file, name.with_suffix(".zip"))
+        shutil.copy(run.config_file, name.with_suffix(".yaml"))
         name.with_suffix(".best.json").write_text(json.dumps(done, indent=1))
         source = pathlib.Path(done["init_from"])
         shipped = json.loads((source if source.is_absolute() else ROOT / source).with_suffix(".train.json").read_text())
-        own = json.loads((run / "training.json").read_text())
+        own = run.training()
         record = {
             "timesteps": int(shipped["timesteps"]) + int(done["chosen"]["timesteps"]),
             "wall_time_min": round(float(shipped["wall_time_min"]) + float(own["wall_time_min"]), 2),

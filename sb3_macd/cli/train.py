@@ -124,7 +124,7 @@ def resolve_train_config(args: argparse.Namespace) -> TrainConfig:
     if args.resume and not pathlib.Path(args.resume).is_file():
         raise FileNotFoundError(f"no such model file: {args.resume}")
     if args.resume and not args.config:
-        found = checkpoint_run_dir(args.resume) / "config.yaml"
+        found = RunDir(checkpoint_run_dir(args.resume)).config_file
         if not found.is_file():
             raise ValueError(f"no config.yaml in {found.parent} for --resume {args.resume}: pass --config with its config")
         args.config = str(found)
@@ -237,7 +237,7 @@ def print_training_summary(final: pathlib.Path) -> None:
             f"success {100 * last['success']:.0f}%, steps {last['steps']:.1f}, reward {last['reward']:.3f}"
         )
     print(f"saved {final} after {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min")
-    best = run_dir / "best_model.zip"
+    best = RunDir(run_dir).best_model_file
     if best.is_file():
         print(f"best by evaluation success: {best}")
     print(f"model card: {run_dir / 'README.md'}")

@@ -11,15 +11,15 @@ from typing import Any
 import yaml
 
 from sb3_macd.envs import make_scenario, scenario_class
+from sb3_macd.runs import CHOSEN_MODEL_FILE, SWEEP_CELL_FILE, SWEEP_FAILED_FILE
 from sb3_macd.training import CONFIG_DIR, METHODS, SETTINGS, TEAM_SIZE_KEY, TrainConfig, load_config
 
 SPEC_KEYS = {"name", "description", "methods", "seeds", "pick_episodes", "defaults", "cells"}
 #: config settings a cell may set besides its own keys (seed comes from the seeds axis)
 CELL_SETTINGS = set(SETTINGS) - {"env", "method", "seed", "total_timesteps"}
 CELL_KEYS = {"name", "env", "team", "config", "timesteps", "init_from", "table", "methods", "seeds"} | CELL_SETTINGS
-DONE_FILE = "sweep_cell.json"
-FAILED_FILE = "sweep_failed.json"
-CHOSEN = "chosen_model.zip"
+#: a finished cell's result, the error that ended a cell, and its chosen model (the run folder's, :class:`RunDir`)
+DONE_FILE, FAILED_FILE, CHOSEN = SWEEP_CELL_FILE, SWEEP_FAILED_FILE, CHOSEN_MODEL_FILE
 
 
 class SpecError(ValueError):

@@ -15,7 +15,6 @@ from sb3_macd.envs import SCENARIOS, scenario_class
 from sb3_macd.evaluation import EVAL_SEED, HIGHER_IS_BETTER, METRICS, EpisodeResults, welch_mark
 from sb3_macd.extras import require
 from sb3_macd.runs import RunDir
-from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE
 from sb3_macd.training import evaluate_saved_model
 from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
@@ -35,8 +34,8 @@ def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
     """The chosen model of a finished cell on the evaluation seeds (cached in the run folder); None if unfinished."""
 
     run_dir = pathlib.Path(cell["run_dir"])
-    model_path = run_dir / CHOSEN
-    if not (run_dir / DONE_FILE).is_file() or not model_path.is_file():
+    model_path = RunDir(run_dir).chosen_model_file
+    if not RunDir(run_dir).sweep_cell_file.is_file() or not model_path.is_file():
         return None
     key = {"episodes": episodes, "seed": seed, "model_mtime": model_path.stat().st_mtime_ns}
     cache = run_dir / "sweep_eval.json"

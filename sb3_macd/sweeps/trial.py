@@ -11,7 +11,7 @@ from typing import Any
 import torch as th
 
 from sb3_macd.runs import RunDir, atomic_write, read_run_state
-from sb3_macd.sweeps.spec import CHOSEN, DONE_FILE, FAILED_FILE, Cell
+from sb3_macd.sweeps.spec import Cell
 from sb3_macd.training import TrainConfig, choose_model, train
 
 
@@ -19,10 +19,11 @@ def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
     """The checkpoint (or final model) with the most timesteps, to continue from."""
 
     found = []
-    for path in [*run_dir.glob("checkpoints/*.zip"), run_dir / "model.zip"]:
+    run = RunDir(run_dir)
+    for path in [*run.checkpoints_dir.glob("*.zip"), run.model_file]:
         state = read_run_state(path) if path.is_file() else None
         if state is not None:
-            found.append((int(state["timesteps"]), path.name == "model.zip", path))
+            found.append((int(state["timesteps"]), path == run.model_file, path))
     return max(found)[2] if found else None
 
 
@@ -33,10 +34,9 @@ def comparable(config: TrainConfig) -> dict[str, Any]:
 
 def finished_record(cell: Cell) -> dict[str, Any] | None:
     """The cell's result when it finished with the config it has now (else None: it must (re)train)."""
-    path = cell.run_dir / DONE_FILE
-    if not path.is_file():
+    record = RunDir(cell.run_dir).sweep_cell()
+    if record is None:
         return None
-    record = json.loads(path.read_text())
     if record.get("config") != json.loads(json.dumps(comparable(cell.config))):
         return None
     return record
@@ -44,10 +44,11 @@ def finished_record(cell: Cell) -> dict[str, Any] | None:
 
 def wait_for(dependency: pathlib.Path, poll: float = 2.0) -> pathlib.Path:
     while True:
-        if (dependency / DONE_FILE).is_file():
-            return dependency / CHOSEN
-        if (dependency / FAILED_FILE).is_file():
-            reason = json.loads((dependency / FAILED_FILE).read_text()).get("error", "")
+        run = RunDir(dependency)
+        if run.sweep_cell_file.is_file():
+            return run.chosen_model_file
+        if run.sweep_failed_file.is_file():
+            reason = json.loads(run.sweep_failed_file.read_text()).get("error", "")
             raise RuntimeError(f"the cell it starts from, {dependency.name}, failed: {reason}")
         time.sleep(poll)
 
@@ -65,12 +66,12 @@ def run_cell(
     if done is not None:
         report({**done["result"], "done": True})
         return done
-    (cell.run_dir / FAILED_FILE).unlink(missing_ok=True)
+    RunDir(cell.run_dir).sweep_failed_file.unlink(missing_ok=True)
     try:
         done = _train_and_choose(cell, pick_episodes, report, progress, train_options)
     except Exception as error:  # not BaseException: Tune ends a trial's thread with SystemExit
         cell.run_dir.mkdir(parents=True, exist_ok=True)
-        (cell.run_dir / FAILED_FILE).write_text(json.dumps({"error": f"{type(error).__name__}: {error}"}))
+        RunDir(cell.run_dir).sweep_failed_file.write_text(json.dumps({"error": f"{type(error).__name__}: {error}"}))
         raise
     report({**done["result"], "done": True})
     return done
@@ -94,8 +95,9 @@ def _train_and_choose(
         **train_options,
     )
     chosen, scores = choose_model(cell.run_dir, pick_episodes)
-    shutil.copy(cell.run_dir / chosen["file"], cell.run_dir / CHOSEN)
-    record = RunDir(cell.run_dir).training()
+    run = RunDir(cell.run_dir)
+    shutil.copy(run.path / chosen["file"], run.chosen_model_file)
+    record = run.training()
     result = {
         "timesteps": int(record["timesteps"]),
         "success": chosen["success"],
@@ -105,7 +107,7 @@ def _train_and_choose(
     }
     done = {"cell": cell.to_json(), "config": comparable(cell.config), "chosen": chosen, "candidates": scores,
             "pick_episodes": pick_episodes, "init_from": str(init) if init else None, "result": result}  # fmt: skip
-    atomic_write(cell.run_dir / DONE_FILE, json.dumps(done, indent=1).encode())
+    atomic_write(run.sweep_cell_file, json.dumps(done, indent=1).encode())
     return done
 
 

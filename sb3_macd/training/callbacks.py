@@ -65,7 +65,7 @@ class ValidationEvaluation(BaseCallback):
         self.eval_freq, self.episodes = int(eval_freq), int(episodes)
         self.stop_at_success = stop_at_success
         self.run_state, self.minutes, self.on_evaluation = run_state, minutes, on_evaluation
-        path = self.run_dir.path / "best_model.json"
+        path = self.run_dir.best_record_file
         self.best: dict[str, Any] | None = json.loads(path.read_text()) if path.is_file() else None
         self.last: dict[str, Any] | None = None
         self.reached_threshold = False
@@ -104,8 +104,8 @@ class ValidationEvaluation(BaseCallback):
         key = (summary["team_size"], summary["success"], -summary["steps"])
         if self.best is None or key >= tuple(self.best["key"]):
             self.best = {"key": list(key), **summary}
-            save_checkpoint(self.model, self.run_dir.path / "best_model.zip", self.run_state())
-            (self.run_dir.path / "best_model.json").write_text(json.dumps(self.best, indent=1))
+            save_checkpoint(self.model, self.run_dir.best_model_file, self.run_state())
+            self.run_dir.best_record_file.write_text(json.dumps(self.best, indent=1))
         if self.on_evaluation is not None:
             self.on_evaluation(summary)
         if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
@@ -249,7 +249,7 @@ def stage_callbacks(
     return StageCallbacks(
         evaluation=evaluation,
         clock=WallClock(segments, config.max_minutes),
-        checkpoint=PeriodicCheckpoint(run_dir / "checkpoints", config.checkpoint_freq, run_state, segments.update),
+        checkpoint=PeriodicCheckpoint(RunDir(run_dir).checkpoints_dir, config.checkpoint_freq, run_state, segments.update),
         stop=StopOnRequest(stop),
         progress=SuccessProgressBar(config.total_timesteps, evaluation) if progress else None,
     )

@@ -20,7 +20,7 @@ from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import run_episodes
 from sb3_macd.policies import MACDFeaturesExtractor, MACDPolicy
 from sb3_macd.ppo import MACDPPO
-from sb3_macd.runs import NORMALIZER, read_run_state
+from sb3_macd.runs import NORMALIZER, RunDir, read_run_state
 from sb3_macd.seeds import VALIDATION_SEED, check_selection_seed
 from sb3_macd.serialization import normalizer_from_state, read_data, read_extra
 from sb3_macd.training.config import METHODS, TrainConfig, parse_schedule
@@ -187,8 +187,9 @@ def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
 
 def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
     """What the checkpoint rule chooses among: ``best_model.zip``, the last four checkpoints, ``model.zip``."""
-    checkpoints = sorted(run_dir.glob("checkpoints/ckpt_*.zip"), key=lambda p: read_run_state(p)["timesteps"])
-    found = [run_dir / "best_model.zip", *checkpoints[-4:], run_dir / "model.zip"]
+    run = RunDir(run_dir)
+    checkpoints = sorted(run.checkpoints(), key=lambda p: read_run_state(p)["timesteps"])
+    found = [run.best_model_file, *checkpoints[-4:], run.model_file]
     return [p for p in found if p.is_file()]
 
 

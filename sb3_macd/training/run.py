@@ -133,7 +133,7 @@ def run_stage(
     segments.update(model.num_timesteps)
     if stop:
         state = {"stage": index, "wall_time_min": round(segments.productive_minutes(), 2)}
-        path = save_checkpoint(model, run.run_dir / "checkpoints" / f"interrupted_{model.num_timesteps}.zip", state)
+        path = save_checkpoint(model, RunDir(run.run_dir).checkpoints_dir / f"interrupted_{model.num_timesteps}.zip", state)
         segments.update(model.num_timesteps)
         print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
         raise TrainingInterrupted(path)
@@ -204,7 +204,7 @@ def train(
                     break
             assert model.scenario_config is not None
             state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
-            final = save_checkpoint(model, run_dir / "model.zip", state)
+            final = save_checkpoint(model, RunDir(run_dir).model_file, state)
             segments.update(model.num_timesteps)
             incomplete = run.sizes[-1] is not None and model.scenario_config["stage"] < len(run.sizes) - 1
             finish_run(run_dir, config, model, incomplete=incomplete, stopped_by=stopped_by)
