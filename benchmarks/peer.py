@@ -30,7 +30,7 @@ import yaml
 from results_md import benchmark_parser, machine, publish
 from train_throughput import build
 
-from sb3_macd.extras import require
+from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.training import CONFIG_DIR
 
 RECORD = pathlib.Path(__file__).parent / "records" / "peer.json"
@@ -104,8 +104,11 @@ def main() -> None:
             parser.error(f"{RECORD} not found: run benchmarks/peer.py without --report first")
         record = json.loads(RECORD.read_text())
     else:
-        for module in ("benchmarl", "vmas", "torchrl", "torch_geometric"):
-            require(module, "peer")
+        try:
+            for module in ("benchmarl", "vmas", "torchrl", "torch_geometric"):
+                require(module, "peer")
+        except MissingExtraError as error:
+            parser.error(str(error))
         th.set_num_threads(2)
         record = measure(1 if args.quick else args.repeats)
         if not args.quick and not args.check:

@@ -35,6 +35,24 @@ def test_heavy_parts_are_extras_not_core():
         assert heavy not in core, f"{heavy} belongs in the [{extra}] extra"
         assert heavy in extras[extra]
     assert set(EXTRAS) <= set(extras), "every extra named in an error message must exist"
+    assert not any(name in line for line in extras["test"].split() for name in ("benchmarl", "vmas", "torchrl"))
+
+
+def test_the_peer_benchmark_without_its_extra_is_one_line_and_writes_nothing(without, capsys, monkeypatch):
+    without("benchmarl")
+    benchmarks = ROOT.parent / "benchmarks"
+    monkeypatch.syspath_prepend(str(benchmarks))
+    monkeypatch.setattr(sys, "argv", ["peer.py", "--quick"])
+    import peer
+
+    stored = (benchmarks / "RESULTS.md", benchmarks / "records" / "peer.json")
+    before = [path.read_bytes() if path.is_file() else None for path in stored]
+    with pytest.raises(SystemExit) as stop:
+        peer.main()
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "sb3-macd[peer]" in err[-1]
+    assert [path.read_bytes() if path.is_file() else None for path in stored] == before
 
 
 @pytest.fixture
