@@ -19,11 +19,9 @@ from sb3_macd.cli.common import (
     set_threads,
     team_overrides,
 )
-from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
-from sb3_macd.ppo import MACDPPO
-from sb3_macd.training import load_scenario_config
+from sb3_macd.training import load_saved_model, saved_scenario
 from sb3_macd.visualize import (
     FIGURE_SUFFIXES,
     VIDEO_SUFFIXES,
@@ -92,24 +90,9 @@ def model_label(path: str) -> str:
 
 
 def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, dict[str, Any]]:
-    """Load a model and work out the scenario to run it on (its own, with the command line's overrides)."""
-
-    if not pathlib.Path(path).is_file():
-        raise FileNotFoundError(f"no such model file: {path}")
-    try:
-        trained = load_scenario_config(path) or {}
-    except Exception as error:  # a file that is not an SB3 zip
-        raise ValueError(f"{path} is not an SB3 model zip ({error})") from None
-    env_name = trained.get("env") or args.env
-    if env_name is None:
-        raise ValueError(f"{path} does not record its scenario: pass --env")
-    if args.env and trained.get("env") and args.env != trained["env"]:
-        raise ValueError(f"{path} was trained on {trained['env']}, not {args.env}")
-    env_kwargs = dict(trained.get("env_kwargs", {}))
-    env_kwargs.update(team_overrides(args, env_name))
-    env = make_vec_env(env_name, 1, **env_kwargs)
-    model = MACDPPO.load(path, env=env, device="cpu", trusted=args.trust_model)
-    return model, env_name, env_kwargs
+    """Load a model on the scenario it was trained on, with the command line's team sizes."""
+    env_name, _ = saved_scenario(path, args.env)
+    return load_saved_model(path, env=args.env, trusted=args.trust_model, **team_overrides(args, env_name))
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:

@@ -47,6 +47,7 @@ from sb3_macd.training.models import (
     load_vec_normalize,
     model_candidates,
     resume_model,
+    saved_scenario,
     warm_start,
 )
 from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, run_stage, train, training_env
@@ -58,5 +59,5 @@ __all__ = [
     "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
     "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",
     "load_vec_normalize", "model_candidates", "parse_schedule", "prepare_run", "resume_model", "run_stage",
-    "stage_callbacks", "train", "training_env", "warm_start",
+    "saved_scenario", "stage_callbacks", "train", "training_env", "warm_start",
 ]  # fmt: skip

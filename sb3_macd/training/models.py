@@ -193,13 +193,33 @@ def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
     return [p for p in found if p.is_file()]
 
 
-def load_saved_model(path: str | os.PathLike, **env_overrides: Any) -> tuple[MACDPPO, str, dict[str, Any]]:
-    """A model zip on the scenario it was trained on (``env_overrides`` change its arguments): the model, the
-    scenario's name and its arguments."""
-    scenario = load_scenario_config(path)
-    env_kwargs = {**scenario["env_kwargs"], **env_overrides}
-    model = MACDPPO.load(path, env=make_vec_env(scenario["env"], 1, **env_kwargs), device="cpu")
-    return model, scenario["env"], env_kwargs
+def saved_scenario(path: str | os.PathLike, env: str | None = None) -> tuple[str, dict[str, Any]]:
+    """The scenario a model zip was trained on, as its name and arguments; ``env`` names it for a model that does
+    not record it, and must agree with one that does. Bad input is a one-line ``ValueError``/``FileNotFoundError``."""
+    if not pathlib.Path(path).is_file():
+        raise FileNotFoundError(f"no such model file: {path}")
+    try:
+        trained = load_scenario_config(path) or {}
+    except Exception as error:  # a file that is not an SB3 zip
+        raise ValueError(f"{path} is not an SB3 model zip ({error})") from None
+    if env and trained.get("env") and env != trained["env"]:
+        raise ValueError(f"{path} was trained on {trained['env']}, not {env}")
+    name = trained.get("env") or env
+    if name is None:
+        raise ValueError(f"{path} does not record its scenario: pass --env")
+    return name, dict(trained.get("env_kwargs", {}))
+
+
+def load_saved_model(
+    path: str | os.PathLike, env: str | None = None, trusted: bool = False, **env_overrides: Any
+) -> tuple[MACDPPO, str, dict[str, Any]]:
+    """A model zip on the scenario it was trained on (:func:`saved_scenario`; ``env_overrides`` change its
+    arguments, e.g. the team size): the model, the scenario's name and its arguments. ``trusted``: SB3's
+    unpickling (files you trust only)."""
+    name, env_kwargs = saved_scenario(path, env)
+    env_kwargs.update(env_overrides)
+    model = MACDPPO.load(path, env=make_vec_env(name, 1, **env_kwargs), device="cpu", trusted=trusted)
+    return model, name, env_kwargs
 
 
 def evaluate_saved_model(
