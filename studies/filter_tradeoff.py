@@ -34,6 +34,7 @@ from results_md import machine, publish, read_tensorboard  # noqa: E402
 
 from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, EpisodeResults, run_episodes, welch_mark  # noqa: E402
 from sb3_macd.runs import RunDir  # noqa: E402
+from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 from sb3_macd.training import TrainConfig, load_config, train  # noqa: E402
 
 OUT = ROOT / "runs" / "filter_tradeoff"
@@ -67,9 +68,15 @@ SETTINGS: dict[str, tuple[str, dict, dict]] = {
         {"target_kept_fraction": 0.5, "lagrange_lr": 0.05, "cost_through_kl": True, **RESAMPLED},
     ),
     "mono_target50_tau": ("macd", MONO, {"target_kept_fraction": 0.5, "tau_final": 0.3}),
+    # TRANSFER has no filter to search: as many training seeds as MACD-RL has filter settings (the same search)
+    "transfer_s1": ("transfer", {}, {}),
+    "transfer_s2": ("transfer", {}, {}),
 }
+#: the training seed of a setting (0 unless named here)
+SEED = {"transfer_s1": 1, "transfer_s2": 2}
 
 #: name -> (env, env_kwargs, config name pattern, warm-start pattern or None, timesteps)
+CURRENT_START = "models/wip/current_n6/navigation_n6_{m}.zip"
 SCENARIOS: dict[str, tuple[str, dict, str, str | None, int]] = {
     "nav6": ("navigation", {"n_agents": 6}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 300_000),
     "nav15": ("navigation", {"n_agents": 15}, "navigation_{m}_finetune.yaml", "navigation_n6_{m}.zip", 200_000),
@@ -83,6 +90,16 @@ SCENARIOS: dict[str, tuple[str, dict, str, str | None, int]] = {
     ),
     # the stage-1 config as it was for the diagnosis (before the recipe study changed configs/navigation_macd.yaml)
     "scratch": ("navigation", {"n_agents": 6}, "../sweeps/recipe_n6/navigation_{m}.yaml", None, 1_000_000),
+    # the rerun on validation, with the current design (every entity in range, per-agent credit): today's configs,
+    # from the current design's N=6 models (a path with a folder is from the repository's root)
+    "nav6_current": ("navigation", {"n_agents": 6}, "navigation_{m}_finetune.yaml", CURRENT_START, 300_000),
+    "nav15_current": ("navigation", {"n_agents": 15}, "navigation_{m}_finetune.yaml", CURRENT_START, 200_000),
+}
+#: the rerun's cells per scenario: the filter's three settings for MACD-RL (none, budget 0.5, budget 0.4) against
+#: three TRANSFER seeds, so that both methods get three trials of the same budget
+VALIDATION_CELLS = {
+    name: ["transfer", "transfer_s1", "transfer_s2", "mono", "mono_target50_fast", "mono_target40_fast"]
+    for name in ("nav6_current", "nav15_current")
 }
 TB_KEYS = (
     "comm/kept_edge_fraction",
@@ -108,10 +125,13 @@ def cell_config(scenario: str, setting: str, timesteps: int | None, threads: int
         "method": method, "env": env, "env_kwargs": env_kwargs, "policy_kwargs": policy_kwargs,
         "algo_kwargs": {**(NO_FILTER_COST if method == "macd" else {}), **algo_kwargs},
         "total_timesteps": steps, "eval_freq": steps // 4, "checkpoint_freq": steps // 4, "torch_threads": threads,
+        "seed": SEED.get(setting, 0),
     }  # fmt: skip
     if init_name is not None:
         settings["curriculum"] = None
-    init = START / init_name.format(m=family(method)) if init_name else None
+    init = None
+    if init_name:
+        init = (ROOT if "/" in init_name else START) / init_name.format(m=family(method))
     return config.override(settings), init
 
 
@@ -140,9 +160,16 @@ def edge_map_profile(model) -> dict | None:
     }
 
 
+#: the rerun's episodes: validation seeds, which may choose (the first run's 100 evaluation episodes may not)
+VALIDATION_EPISODES = 300
+#: where the rerun's records go (the first run's stay in STORE, labelled as scored on evaluation seeds)
+VALIDATION_STORE = STORE / "validation"
+
+
 def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -> dict:
+    """Train one cell (or reuse its finished run) and score its final model on the validation episodes."""
     config, init = cell_config(scenario, setting, timesteps, threads)
-    run_dir = OUT / f"{scenario}_{setting}"
+    run_dir = OUT / "validation" / f"{scenario}_{setting}"
     final = RunDir(run_dir).model_file
     if final.is_file():  # trained already: evaluate only
         record = RunDir(run_dir).training()
@@ -157,8 +184,10 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
     from sb3_macd.ppo import MACDPPO
 
     model = MACDPPO.load(final, device="cpu")
-    result = run_episodes(model, config.env, config.env_kwargs, 100, name=f"{scenario}_{setting}")
+    name = f"{scenario}_{setting}"
+    result = run_episodes(model, config.env, config.env_kwargs, VALIDATION_EPISODES, seed=VALIDATION_SEED, name=name)
     record = {
+        "seeds": f"validation ({VALIDATION_SEED} + k, {VALIDATION_EPISODES} episodes)",
         "scenario": scenario,
         "setting": setting,
         "method": config.method,
@@ -172,14 +201,14 @@ def run_cell(scenario: str, setting: str, timesteps: int | None, threads: int) -
         "curves": read_tensorboard(run_dir, TB_KEYS),
         "edge_map": edge_map_profile(model),
     }
-    STORE.mkdir(parents=True, exist_ok=True)
-    (STORE / f"{scenario}_{setting}.json").write_text(json.dumps(record))
+    VALIDATION_STORE.mkdir(parents=True, exist_ok=True)
+    (VALIDATION_STORE / f"{scenario}_{setting}.json").write_text(json.dumps(record))
     print(json.dumps({k: record[k] for k in ("scenario", "setting", "wall_min", "summary")}, indent=1))
     return record
 
 
-def load_records() -> dict[tuple[str, str], dict]:
-    return {(r["scenario"], r["setting"]): r for r in (json.loads(p.read_text()) for p in sorted(STORE.glob("*.json")))}
+def load_records(store: pathlib.Path = STORE) -> dict[tuple[str, str], dict]:
+    return {(r["scenario"], r["setting"]): r for r in (json.loads(p.read_text()) for p in sorted(store.glob("*.json")))}
 
 
 def as_results(record: dict) -> EpisodeResults:
@@ -190,24 +219,71 @@ def as_results(record: dict) -> EpisodeResults:
     return EpisodeResults(record["setting"], **episodes)
 
 
+SETTINGS_TEXT = [
+    "Settings: `legacy` = the unconstrained f of the first shipped models; `mono` = f non-increasing in the KL,",
+    "learned threshold and slope, on the normalised KL; `_cost` adds `comm_coef` 0.1; `_target50_fast`/`_target40_fast`",
+    "hold the expected kept fraction at 0.5/0.4 with a Lagrange multiplier (`lagrange_lr` 0.5). Ablations: `_resample`",
+    "draws new edges in the update instead of reusing the rollout's (`store_edge_noise=False`); `_enc` also lets the",
+    "cost's gradient reach the cognitions through the KL (`cost_through_kl=True`); `mono_target50_enc` is that with",
+    "`lagrange_lr` 0.05.",
+]
+
+
 def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    """The first run (the first design), scored on evaluation seeds: kept, labelled, choosing nothing now."""
     lines = [
         "## The filter's trade-off (`studies/filter_tradeoff.py`)",
         "",
-        "Each cell: one run of the setting from the same warm start, seed and config, then the final model on the",
-        "100 evaluation episodes of `evaluate.py` (seeds 1,000,000 + k, deterministic). Messages and candidates are",
-        "per agent per step (self excluded); kept = messages / candidates. t-test: Welch, 5%, against `transfer`",
-        "of the same scenario, in the order success/steps/reward. Settings: `legacy` = the unconstrained f of the",
-        "first shipped models; `mono` = f non-increasing in the KL, learned threshold and slope, on the normalised",
-        "KL; `_cost` adds `comm_coef` 0.1; `_target50_fast`/`_target40_fast` hold the expected kept fraction at",
-        "0.5/0.4 with a Lagrange multiplier (`lagrange_lr` 0.5). Ablations: `_resample` draws new edges in the",
-        "update instead of reusing the rollout's (`store_edge_noise=False`); `_enc` also lets the cost's gradient",
-        "reach the cognitions through the KL (`cost_through_kl=True`); `mono_target50_enc` is that with",
-        "`lagrange_lr` 0.05. Default: `mono_target40_fast`, in every MACD-RL config but the N=6 navigation",
-        "fine-tuning one, which has no budget (`mono`: as few edges in fewer steps; models/README.md).",
+        "**The first design, scored on evaluation seeds, which may not choose.** The default filter was picked from",
+        "these scores before that rule; the rerun on validation episodes with the current design (next section, as",
+        "its cells finish) is what chooses. Each cell: one run of the setting from the same warm start, seed and",
+        "config, then the final model on the 100 evaluation episodes of `evaluate.py` (seeds 1,000,000 + k,",
+        "deterministic). Messages and candidates are per agent per step (self excluded); kept = messages /",
+        "candidates. t-test: Welch, 5%, against `transfer` of the same scenario, in the order success/steps/reward.",
+        *SETTINGS_TEXT,
+        "Default then: `mono_target40_fast`, in every MACD-RL config but the N=6 navigation fine-tuning one, which",
+        "has no budget (`mono`: as few edges in fewer steps; models/README.md).",
         "",
     ]
-    for scenario in ("nav6", "nav15", "nav15_400k", "pp5v2"):
+    scenarios = {name: list(SETTINGS) for name in ("nav6", "nav15", "nav15_400k", "pp5v2")}
+    return lines + table_lines(records, scenarios) + verdict_lines(records)
+
+
+def validation_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    """The rerun with the current design, on validation episodes, and the choice it makes."""
+    lines = [
+        "## The filter's trade-off on validation episodes, current design (`studies/filter_tradeoff.py --rerun`)",
+        "",
+        "The current design (every entity in range, per-agent credit), today's fine-tuning configs, from the current",
+        "design's N=6 models (`models/wip/current_n6`). Each cell: one run, then its final model on",
+        f"{VALIDATION_EPISODES} validation episodes (seeds {VALIDATION_SEED:,} + k, deterministic), which may choose.",
+        "MACD-RL gets three filter settings (`mono`: no budget; `mono_target50_fast`, `mono_target40_fast`: the kept",
+        "fraction held at 0.5 / 0.4); TRANSFER, which has no filter, gets three training seeds (`transfer`,",
+        "`transfer_s1`, `transfer_s2`): three trials of the same budget each. t-test: Welch, 5%, against `transfer`",
+        "(seed 0). The rule, fixed before any cell ran: at N=15 the MACD-RL setting with the highest validation",
+        "success (ties: fewer steps) among those that keep at most half of the in-range edges becomes the default.",
+        "",
+    ]
+    lines += table_lines(records, VALIDATION_CELLS)
+    scored = [(setting, r["summary"]) for (scenario, setting), r in records.items() if scenario == "nav15_current"]
+    eligible = [(k, s) for k, s in scored if SETTINGS[k][0] == "macd" and s["kept_fraction"] <= 0.5]
+    if len(scored) == len(VALIDATION_CELLS["nav15_current"]) and eligible:
+        best = max(eligible, key=lambda item: (item[1]["success_mean"], -item[1]["steps_mean"]))
+        name, summary = best
+        lines += [
+            f"**Chosen on validation: `{name}`** ({summary['success_mean']:.0f}% success, "
+            f"{summary['steps_mean']:.2f} steps, kept {summary['kept_fraction']:.2f} at N=15).",
+            "",
+        ]
+    else:
+        lines += ["Not chosen yet: the N=15 cells are not all finished.", ""]
+    return lines
+
+
+def table_lines(records: dict[tuple[str, str], dict], scenarios: dict[str, list[str]]) -> list[str]:
+    """One table per scenario: each setting's scores, messages and marks against ``transfer``."""
+    lines = []
+    for scenario, settings in scenarios.items():
         cells = {s: r for (sc, s), r in records.items() if sc == scenario}
         if not cells:
             continue
@@ -222,9 +298,7 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
             "|---|---|---|---|---|---|---|---|---|",
         ]
         base = as_results(cells["transfer"]) if "transfer" in cells else None
-        for setting in SETTINGS:
-            if setting not in cells:
-                continue
+        for setting in (s for s in settings if s in cells):
             r = cells[setting]
             s = r["summary"]
             mark = "base"
@@ -237,7 +311,7 @@ def tradeoff_lines(records: dict[tuple[str, str], dict]) -> list[str]:
                 f"| {r['wall_min']} |"
             )
         lines.append("")
-    return lines + verdict_lines(records)
+    return lines
 
 
 DEFAULT = "mono_target40_fast"
@@ -382,6 +456,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cell", nargs=2, metavar=("SCENARIO", "SETTING"), help=f"{sorted(SCENARIOS)} x {sorted(SETTINGS)}")
     parser.add_argument("--timesteps", type=int, help="override the scenario's budget")
+    parser.add_argument("--rerun", metavar="SCENARIO", help=f"train, score on validation: {sorted(VALIDATION_CELLS)}")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--report", action="store_true", help="write the tables from studies/records/filter/*.json")
     parser.add_argument("--profile", action="store_true", help="add f's profile to stored results that lack it")
@@ -402,9 +477,19 @@ def main() -> None:
         if scenario not in SCENARIOS or setting not in SETTINGS:
             parser.error(f"--cell takes one of {sorted(SCENARIOS)} and one of {sorted(SETTINGS)}")
         run_cell(scenario, setting, args.timesteps, args.threads)
+    if args.rerun:
+        if args.rerun not in VALIDATION_CELLS:
+            parser.error(f"--rerun takes one of {sorted(VALIDATION_CELLS)}")
+        done = load_records(VALIDATION_STORE)
+        for setting in VALIDATION_CELLS[args.rerun]:  # resumable: the cells without a record, in order
+            if (args.rerun, setting) not in done:
+                run_cell(args.rerun, setting, args.timesteps, args.threads)
     if args.report:
         records = load_records()
         publish("filter_tradeoff", tradeoff_lines(records), write=not args.no_write, check=args.check)
+        rerun = load_records(VALIDATION_STORE)
+        if rerun:
+            publish("filter_tradeoff_validation", validation_lines(rerun), write=not args.no_write, check=args.check)
         diagnosis = diagnosis_lines(records) + profile_lines(records) + why_lines(records)
         publish("filter_diagnosis", diagnosis, write=not args.no_write, check=args.check)
 

@@ -122,3 +122,36 @@ def test_self_only_hop_equals_the_identity_mask():
 def test_heads_must_divide_hidden_size():
     with pytest.raises(ValueError, match="divisible"):
         GraphAttentionHop(10, n_heads=4)
+
+
+@pytest.mark.parametrize(
+    "env_name, kwargs", [("navigation", {"n_agents": 6}), ("predator_prey", {"n_predators": 5, "n_preys": 2})]
+)
+def test_masked_reconstruction_is_the_mean_over_visible_slots_per_kind(env_name, kwargs):
+    """The loss against a slot-by-slot reference loop: own features summed, then per kind each visible slot's
+    squared error averaged over the visible slots; padding never counts; the same gradient."""
+    from sb3_macd import make_vec_env
+    from sb3_macd.nn.entities import masked_reconstruction_loss
+    from sb3_macd.ppo import env_obs_layout
+
+    env = make_vec_env(env_name, 3, seed=0, **kwargs)
+    layout = env_obs_layout(env)
+    obs = th.as_tensor(env.reset()["obs"], dtype=th.float32)
+    recon = (obs + th.randn(obs.shape, generator=th.Generator().manual_seed(0))).requires_grad_()
+    expected = []
+    for team in range(obs.shape[0]):
+        for agent in range(obs.shape[1]):
+            o, r = obs[team, agent], recon[team, agent]
+            total, offset = (r[: layout["own"]] - o[: layout["own"]]).pow(2).sum(), layout["own"]
+            for _, width, slots in layout["kinds"]:
+                starts = [offset + k * width for k in range(slots) if o[offset + (k + 1) * width - 1] > 0]
+                errors = [(r[a : a + width] - o[a : a + width]).pow(2).sum() for a in starts]
+                total = total + (sum(errors) / len(errors) if errors else 0.0)
+                offset += width * slots
+            expected.append(total)
+    reference = th.stack(expected).mean()
+    loss = masked_reconstruction_loss(recon, obs, layout)
+    assert loss.item() == pytest.approx(reference.item(), rel=1e-5)
+    (grad,) = th.autograd.grad(loss, recon)
+    (reference_grad,) = th.autograd.grad(reference, recon)
+    assert th.allclose(grad, reference_grad, atol=1e-7)

@@ -124,15 +124,23 @@ class EntitySetEncoder(nn.Module):
 def masked_reconstruction_loss(recon: th.Tensor, obs: th.Tensor, layout: dict[str, Any]) -> th.Tensor:
     """The VAE's L2 reconstruction of an entity-set observation: own features, plus per kind the mean over the
     visible slots of each slot's squared error (flag included), so the loss does not grow with how many entities
-    are in range. Summed over features, averaged over agents; the padding is never a target."""
-    own = int(layout["own"])
-    loss = (recon[..., :own] - obs[..., :own]).pow(2).sum(-1)
-    offset = own
-    for _, width, slots in layout["kinds"]:
-        end = offset + width * slots
-        target = obs[..., offset:end].unflatten(-1, (slots, width))
-        error = (recon[..., offset:end].unflatten(-1, (slots, width)) - target).pow(2).sum(-1)  # (B, N, slots)
-        visible = (target[..., -1] > 0).to(obs.dtype)
-        loss = loss + (error * visible).sum(-1) / visible.sum(-1).clamp_min(1.0)
-        offset = end
-    return loss.mean()
+    are in range. Summed over features, averaged over agents; the padding is never a target.
+
+    Computed as one weighted sum over the whole observation (weights from the flags, no gradient): slicing
+    ``recon`` per kind made each slice's backward fill and copy a tensor of the full observation's size."""
+    return ((recon - obs).pow(2) * reconstruction_weights(obs, layout)).sum(-1).mean()
+
+
+def reconstruction_weights(obs: th.Tensor, layout: dict[str, Any]) -> th.Tensor:
+    """Per feature of ``obs`` ``(..., D)``: 1 for the agent's own, ``visible / n_visible`` of its kind for a slot's."""
+    with th.no_grad():
+        own = int(layout["own"])
+        parts = [obs.new_ones(*obs.shape[:-1], own)]
+        offset = own
+        for _, width, slots in layout["kinds"]:
+            flags = obs[..., offset + width - 1 : offset + width * slots : width]  # (..., slots)
+            visible = (flags > 0).to(obs.dtype)
+            share = visible / visible.sum(-1, keepdim=True).clamp_min(1.0)
+            parts.append(share.unsqueeze(-1).expand(*share.shape, width).flatten(-2))
+            offset += width * slots
+        return th.cat(parts, dim=-1)

@@ -1,0 +1,60 @@
+"""Keep a sweep's unfinished work past the machine: its run folders, each with only its newest checkpoint.
+
+    python tools/keep_wip.py runs/sweeps/table1_current models/wip/table1_current
+
+Copies every run folder of the sweep (config, run and training records, evaluations, best and chosen models, a
+finished cell's ``sweep_cell.json``, and the newest checkpoint, which carries the model, optimizer, reward
+normaliser and run state), without TensorBoard logs or older checkpoints, and replaces what the destination held
+for those folders. A later session continues with ``cp -r <dest>/* runs/sweeps/<name>/`` and the sweep's own
+command (models/wip/README.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shutil
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sb3_macd.cli import OneLineErrorParser  # noqa: E402
+from sb3_macd.runs import RunDir  # noqa: E402
+from sb3_macd.sweeps import newest_checkpoint  # noqa: E402
+
+
+def keep(run: RunDir, dest: pathlib.Path) -> list[str]:
+    """Copy what continuing ``run`` needs into ``dest`` (emptied first); return the copied names."""
+    shutil.rmtree(dest, ignore_errors=True)
+    dest.mkdir(parents=True)
+    files = [run.run_file, run.config_file, run.training_file, run.evaluations_file, run.best_model_file,
+             run.best_record_file, run.sweep_cell_file, run.chosen_model_file, run.model_file]  # fmt: skip
+    copied = []
+    for path in files:
+        if path.is_file():
+            shutil.copy2(path, dest / path.name)
+            copied.append(path.name)
+    newest = newest_checkpoint(run.path)
+    if newest is not None and newest.parent == run.checkpoints_dir:
+        (dest / run.checkpoints_dir.name).mkdir()
+        shutil.copy2(newest, dest / run.checkpoints_dir.name / newest.name)
+        copied.append(f"{run.checkpoints_dir.name}/{newest.name}")
+    return copied
+
+
+def main() -> None:
+    parser = OneLineErrorParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sweep", type=pathlib.Path, help="a sweep's folder (runs/sweeps/<name>)")
+    parser.add_argument("dest", type=pathlib.Path, help="where the run folders go (models/wip/<name>)")
+    args = parser.parse_args()
+    folders = sorted(p for p in args.sweep.iterdir() if p.is_dir()) if args.sweep.is_dir() else []
+    runs = [RunDir(p) for p in folders if RunDir(p).is_run()]
+    if not runs:
+        parser.error(f"{args.sweep} holds no run folder (a sweep's folder has one per cell, method and seed)")
+    for run in runs:
+        print(run.path.name, ", ".join(keep(run, args.dest / run.path.name)))
+
+
+if __name__ == "__main__":
+    main()
