@@ -281,6 +281,16 @@ def test_every_shipped_model_loads_acts_and_has_its_companion_files(path):
     assert record["summary"]["episodes"] == 100
 
 
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_model_evaluates_to_its_recorded_numbers(path):
+    """The tables' episodes replayed with today's code: a refactor that changes what a model does shows here."""
+    from sb3_macd.training import evaluate_saved_model
+
+    record = json.loads(path.with_suffix(".eval.json").read_text())[0]
+    result, _ = evaluate_saved_model(path, record["summary"]["episodes"], record["seed"], **record["env_kwargs"])
+    assert result.summary() == pytest.approx(record["summary"], rel=1e-9, abs=1e-12)
+
+
 def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):
     from sb3_macd.training import train
 
