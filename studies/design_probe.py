@@ -39,8 +39,12 @@ PROBES = {
     "design_n15": "navigation N=15 from scratch, 15 minutes (50 validation episodes every 100k steps, and at the end)",
     "design_n15_warm": "navigation N=15 warm-started from the current design's N=6 models (models/wip/current_n6), the "
     "package's second-stage config at N=15, 20 minutes (50 validation episodes every 50k steps, and at the end)",
+    "design_n15_alone": "navigation N=15, each design change alone (and neither) for both methods, beside "
+    "design_n15_warm's both: the same second-stage config and 20 minutes, warm-started from the N=6 model of the same "
+    "observation design (the current design's for entity sets, the shipped first-design one for 4 slots)",
 }
-THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5}
+THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5,
+             "design_n15_alone": 0.5}  # fmt: skip
 
 
 def describe(config: dict) -> str:

@@ -297,3 +297,26 @@ def test_the_evaluation_rule_for_edges_is_argmax_or_sampled_and_is_restored():
     assert cdn.deterministic_edges == "argmax"
     with pytest.raises(ValueError, match="edges must be one of"):
         run_episodes(model, "navigation", {"n_agents": 6}, episodes=1, edges="all")
+
+
+def test_a_warm_start_across_critic_kinds_keeps_the_actor_and_starts_the_critic_fresh():
+    from sb3_macd.training import warm_start
+
+    env = make_vec_env("navigation", 2, seed=0, n_agents=4, k_agents=4, k_landmarks=4)
+    tiny = dict(hidden_dim=16, cognition_dim=4, n_heads=2, n_hops=1, obs_layout=None)
+    team = MACDPPO("MACDPolicy", env, n_steps=16, batch_size=32, seed=0, policy_kwargs=dict(critic="team", **tiny))
+    agent = MACDPPO("MACDPolicy", env, n_steps=16, batch_size=32, seed=1, policy_kwargs=dict(critic="agent", **tiny))
+    before = {k: v.clone() for k, v in agent.policy.state_dict().items()}
+    fresh = warm_start(agent, team)
+    after, source = agent.policy.state_dict(), team.policy.state_dict()
+    assert fresh and all(name.startswith(("mlp_extractor.critic.", "value_net.", "value_norm.")) for name in fresh)
+    for name, value in after.items():
+        if name.startswith(("mlp_extractor.critic.", "value_net.", "value_norm.")):
+            assert th.equal(value, before[name]), name  # left at its own initialisation
+        else:
+            assert th.equal(value, source[name]), name  # the actor and the encoders come from the source
+    wider = MACDPPO(
+        "MACDPolicy", env, n_steps=16, batch_size=32, policy_kwargs=dict(critic="agent", **{**tiny, "hidden_dim": 32})
+    )
+    with pytest.raises(ValueError, match="shapes differ"):
+        warm_start(wider, team)  # another network: one line, not torch's size-mismatch traceback

@@ -159,24 +159,40 @@ def apply_schedules(model: MACDPPO, config: TrainConfig) -> None:
 #: Parameters a warm start may leave at their fresh initialisation: the CDN's map f, whose
 #: parametrisation ("monotone" or "mlp") the new run may change, and the KL scale that goes with it.
 _WARM_START_OPTIONAL = ("features_extractor.cdn.edge_fn.", "features_extractor.cdn.kl_scale")
+#: The critic's parameters: fresh when the run's critic ("team" or "agent") is not the source's, since the value
+#: then means another thing (a team's return or an agent's) and may have another input width.
+_CRITIC = ("mlp_extractor.critic.", "value_net.", "value_norm.")
 
 
 def warm_start(model: MACDPPO, source: MACDPPO) -> list[str]:
     """Copy ``source``'s policy weights into ``model``; return the names left at their initialisation.
 
-    Only the CDN's edge map f (and its KL scale) may differ, so that a model trained with one f warm-starts
-    a run with another; any other difference is a ``ValueError``.
+    Only the CDN's edge map f (and its KL scale) may differ, so that a model trained with one f warm-starts a run
+    with another, and the critic, which starts fresh when the run's critic mode differs from the source's; any
+    other difference is a one-line ``ValueError``.
     """
-    result = model.policy.load_state_dict(source.policy.state_dict(), strict=False)
+    state = source.policy.state_dict()
+    if _critic_mode(model) != _critic_mode(source):
+        state = {k: v for k, v in state.items() if not k.startswith(_CRITIC)}
+    own = model.policy.state_dict()
+    shapes = [k for k, v in state.items() if k in own and own[k].shape != v.shape]
+    if shapes:
+        raise ValueError(f"the warm-start model's network does not match this run's (shapes differ in {shapes[:4]})")
+    result = model.policy.load_state_dict(state, strict=False)
     names = list(result.missing_keys) + list(result.unexpected_keys)
     # SB3 also lists the shared extractor under pi_/vf_features_extractor: the same tensors.
-    wrong = [name for name in names if not name.removeprefix("pi_").removeprefix("vf_").startswith(_WARM_START_OPTIONAL)]
+    allowed = _WARM_START_OPTIONAL + (_CRITIC if _critic_mode(model) != _critic_mode(source) else ())
+    wrong = [name for name in names if not name.removeprefix("pi_").removeprefix("vf_").startswith(allowed)]
     if wrong:
         raise ValueError(f"the warm-start model's network does not match this run's (differs in {wrong[:4]})")
-    fresh = [name for name in result.missing_keys if name.startswith("features_extractor.")]
+    fresh = [name for name in result.missing_keys if name.startswith(("features_extractor.", *_CRITIC))]
     if fresh:
-        print(f"warm start: {', '.join(fresh)} start fresh (edge map f differs from the source model's)")
+        print(f"warm start: {', '.join(fresh)} start fresh (not in the source model, or its critic is another kind)")
     return fresh
+
+
+def _critic_mode(model: MACDPPO) -> str:
+    return (model.policy_kwargs or {}).get("critic", "team")
 
 
 def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
