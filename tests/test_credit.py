@@ -250,6 +250,16 @@ def test_a_pair_must_share_one_recipe_and_budget():
     assert recipe_differences(*shipped.values()) == ["algo_kwargs.n_epochs: 4 != 10"]
 
 
+@pytest.mark.parametrize("stage", ["navigation_{m}.yaml", "navigation_{m}_finetune.yaml", "predator_prey_{m}.yaml"])
+def test_the_package_configs_give_every_method_one_recipe(stage):
+    """MACD-RL, TRANSFER and no communication: the same config but for the method and MACD-RL's own settings."""
+    from sb3_macd.fairness import check_same_recipe
+    from sb3_macd.training import CONFIG_DIR, load_config
+
+    configs = {m: load_config(CONFIG_DIR / stage.format(m=m)).to_dict() for m in ("macd", "transfer", "none")}
+    check_same_recipe(configs)
+
+
 def test_the_agents_objectives_can_be_summed():
     env = make_vec_env("navigation", 4, seed=0, n_agents=3)
     # One minibatch of one rollout, raw advantages: the logged loss is then -mean(A) per agent, summed or averaged.

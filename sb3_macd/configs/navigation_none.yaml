@@ -1,4 +1,4 @@
-# Cooperative navigation, N = 6, method "none" (train.py --env navigation --method none).
+# Cooperative navigation, N = 6, method "none" (train.py --env navigation --method none): TRANSFER's recipe, self-loops only.
 # rl-zoo3 style: every key here overrides sb3_macd.training.DEFAULTS; flags of train.py override this file.
 env: navigation
 env_kwargs:
@@ -6,7 +6,7 @@ env_kwargs:
 method: none
 seed: 0
 n_envs: 32
-total_timesteps: 8000000
+total_timesteps: 6000000  # the learning rate reaches 0 here (the schedule is over this budget)
 policy_kwargs:
   hidden_dim: 64
   cognition_dim: 16
@@ -16,8 +16,10 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
-  learning_rate: 5.0e-4
+  n_epochs: 4  # the paper's Algorithm 1; twice the env-steps per second of 10 and sooner at 95% (RESULTS.md, "The recipe")
+  # 1e-3 decaying linearly to 0 over the run: within 30 minutes, 94% (TRANSFER) and 84% (MACD-RL) at N=6, against 56%
+  # and 60% with a constant 5e-4 (RESULTS.md, "The recipe")
+  learning_rate: lin_1.0e-3
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
