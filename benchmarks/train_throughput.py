@@ -28,8 +28,9 @@ POLICIES = ("cdn", "range", "none", "mlp", "cdn-h32", "floor")
 # shares its networks across agents: the per-agent encoder, actor head and pooled critic alone, no communication.
 VARIANTS = {"cdn-h32": dict(comm="cdn", hidden_dim=32), "floor": dict(comm="none", n_hops=0)}
 LEGEND = [
-    "`none`: the same network with self-loops only. `floor`: `none` with 0 hops, i.e. the per-agent encoder, actor",
-    "head and pooled critic alone, what any policy that shares its networks across agents costs at least.",
+    "`none`: the same network with self-loops only. `floor`: `none` with 0 hops, i.e. the per-agent networks alone",
+    "(entity-set encoder, actor head, per-agent critic), what a policy that shares its networks across agents and",
+    "reads every entity in range costs at least.",
 ]
 
 

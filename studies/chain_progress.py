@@ -36,7 +36,7 @@ def plot(curves: dict[str, list[dict]]) -> None:
         line = axes[0].plot([e["timesteps"] for e in evals], [e["success"] for e in evals], marker=".", label=cell)[0]
         axes[1].plot([e["wall_time_min"] for e in evals], [e["success"] for e in evals], marker=".", color=line.get_color())
     axes[0].set_xlabel("env-steps at this team size")
-    axes[1].set_xlabel("minutes (wall-clock, one thread, two cells side by side)")
+    axes[1].set_xlabel("minutes (wall-clock, one thread, beside one other training run)")
     axes[0].set_ylabel("validation success")
     axes[0].legend(fontsize=8)
     fig.suptitle("table1_current: the current design's chain, N=15 warm-started from N=6", fontsize=9)
@@ -54,7 +54,8 @@ def main() -> None:
         "",
         "`studies/sweeps/table1_current.yaml`: N=15 warm-started from `models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
-        "kept fraction held at 0.4), two cells side by side on one thread each. 50 validation episodes every 100k "
+        "kept fraction held at 0.4), one thread per cell, each beside one other training run (the other cell, a "
+        "probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. Unfinished: no model chosen, nothing shipped.",
         "",

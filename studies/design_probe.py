@@ -41,8 +41,12 @@ PROBES = {
     "package's second-stage config at N=15, 20 minutes (50 validation episodes every 50k steps, and at the end)",
     "design_n15_alone": "navigation N=15, each design change alone (and neither) for both methods, beside "
     "design_n15_warm's both: the same second-stage config and 20 minutes, warm-started from the N=6 model of the same "
-    "observation design (the current design's for entity sets, the shipped first-design one for 4 slots)",
+    "observation design (the current design's for entity sets, the shipped first-design one for 4 slots); one cell "
+    "at a time beside the Table I chain's run, and `sets_team_macd` also beside a CI run for most of its 20 minutes "
+    "(hence its 207 env-steps/s): compare it at the same steps, not the same minutes",
 }
+#: how a probe's cells shared the machine (default: two cells side by side)
+SHARING = {"design_n15_alone": "each cell beside one other training run"}
 THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5,
              "design_n15_alone": 0.5}  # fmt: skip
 
@@ -130,7 +134,8 @@ def section(probe: str, rows: list[dict]) -> list[str]:
     threshold = int(100 * THRESHOLD[probe])
     machines = "; ".join(sorted({r["machine"] for r in rows}))
     lines = [
-        f"**{probe}**: {PROBES[probe]}; seed 0; two cells side by side ({machines}). Curves: `studies/records/{probe}.png`.",
+        f"**{probe}**: {PROBES[probe]}; seed 0; {SHARING.get(probe, 'two cells side by side')} ({machines}). "
+        f"Curves: `studies/records/{probe}.png`.",
         "",
         f"| cell | what | minutes to {threshold}% | steps to {threshold}% | best success / steps | last reward "
         "| best reward | env-steps/s | ran |",
