@@ -367,3 +367,35 @@ def test_a_config_round_trips_through_its_yaml_with_whole_numbers_as_int(tmp_pat
     path.write_text(config.to_yaml())
     assert TrainConfig.from_yaml(path) == config
     assert "total_timesteps: 4000000" in path.read_text()
+
+
+def _weights(path):
+    return MACDPPO.load(path).policy.state_dict()
+
+
+def test_a_warm_started_run_trains_with_its_own_seed(tiny_config, tmp_path):
+    """Loading the source model must not reseed the run with the source's seed (SB3's load seeds every generator
+    and the env it is given): the same seed gives the same run, another seed another run."""
+    assert train_tiny(tiny_config, tmp_path / "source", "--timesteps", "128") == 0
+    source = str(tmp_path / "source" / "model.zip")
+    for name, seed in (("a", "1"), ("b", "1"), ("c", "2")):
+        assert train_tiny(tiny_config, tmp_path / name, "--init-from", source, "--seed", seed, "--timesteps", "128") == 0
+    a, b, c = (_weights(tmp_path / name / "model.zip") for name in "abc")
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert not all(np.array_equal(a[k], c[k]) for k in a)
+
+
+def test_a_resumed_segment_does_not_replay_the_first_segments_episodes(tiny_config, tmp_path):
+    from sb3_macd.training.run import prepare_run
+
+    assert train_tiny(tiny_config, tmp_path / "run") == 0
+    checkpoint = sorted((tmp_path / "run" / "checkpoints").glob("ckpt_*.zip"))[0]
+    config = TrainConfig.from_yaml(tmp_path / "run" / "config.yaml")
+
+    def first_observation(resume):
+        run = prepare_run(config, tmp_path / "run", resume, None, "cpu", 0, False, overwrite=True)
+        return run.model.get_env().reset()["obs"]
+
+    fresh, resumed, again = first_observation(None), first_observation(checkpoint), first_observation(checkpoint)
+    assert not np.allclose(fresh, resumed)  # the resumed segment's episodes are new ones...
+    np.testing.assert_array_equal(resumed, again)  # ...and the same ones for every resume of that checkpoint

@@ -58,6 +58,14 @@ class MultiAgentVecEnv(VecEnv):
         self._reset_options()
         return {"obs": obs, "comm": self.scenario.communication()}
 
+    def seed(self, seed: int | np.random.SeedSequence | None = None) -> Sequence[Any]:
+        """SB3's rule for an int (env ``i`` plays ``seed + i`` from the next reset); a numpy ``SeedSequence``
+        gives env ``i`` its ``i``-th child instead (a resumed segment's streams)."""
+        if isinstance(seed, np.random.SeedSequence):
+            self._seeds = seed.spawn(self.num_envs)
+            return self._seeds
+        return super().seed(seed)
+
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions)
         if actions.shape == (self.num_envs * self.scenario.n_agents,):

@@ -12,8 +12,9 @@ import zipfile
 from collections.abc import Iterator
 from typing import Any
 
+import numpy as np
 from stable_baselines3 import PPO
-from stable_baselines3.common.utils import FloatSchedule
+from stable_baselines3.common.utils import FloatSchedule, set_random_seed
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_macd.envs.vec import make_vec_env
@@ -103,6 +104,19 @@ def resume_model(
         raise ValueError(f"{resume}: its weights do not fit the config's policy_kwargs ({first})") from None
     apply_schedules(model, config)
     return model
+
+
+def reseed_segment(model: MACDPPO, seed: int) -> None:
+    """Seed a resumed segment's generators from ``(seed, timesteps)``.
+
+    SB3's ``load`` seeds them with the run's seed, as at the start: the segment would replay the first segment's
+    episodes and action noise. A ``SeedSequence`` of the two numbers instead gives every segment its own streams,
+    apart from the validation and evaluation episodes (plain integer seeds, :mod:`sb3_macd.seeds`).
+    """
+    sequence = np.random.SeedSequence([int(seed), int(model.num_timesteps)])
+    set_random_seed(int(sequence.generate_state(1)[0]))  # python, numpy, torch
+    model.action_space.seed(int(sequence.generate_state(2)[1]))
+    model.get_env().seed(sequence)  # MultiAgentVecEnv: one child sequence per env, used at the next reset
 
 
 def _algo_kwarg_names() -> set[str]:

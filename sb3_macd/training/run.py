@@ -25,7 +25,7 @@ from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
 from sb3_macd.training.callbacks import stage_callbacks
 from sb3_macd.training.config import TrainConfig
-from sb3_macd.training.models import build_model, load_scenario_config, resume_model, warm_start
+from sb3_macd.training.models import build_model, load_scenario_config, reseed_segment, resume_model, warm_start
 from sb3_macd.training.shaping import shaped
 
 
@@ -95,10 +95,14 @@ def prepare_run(
         model.tensorboard_purge_step = model.num_timesteps  # the killed segment's later events are dropped
         if run_state.get("timesteps", model.num_timesteps) != model.num_timesteps:
             raise ValueError(f"{resume}: its run state ({run_state['timesteps']} steps) does not match its model")
+        reseed_segment(model, config.seed)
     else:
+        # SB3's load reseeds every generator and the env with the *source's* seed: load the source first, so that
+        # building the model seeds this run with its own.
+        source = MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted) if init_from is not None else None
         model = build_model(config, env, run_dir, device=device, verbose=verbose)
-        if init_from is not None:
-            warm_start(model, MACDPPO.load(init_from, env=env, device="cpu", trusted=trusted))
+        if source is not None:
+            warm_start(model, source)
     return PreparedRun(config, run_dir, sizes, stage, model, run_state)
 
 
