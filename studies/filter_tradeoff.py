@@ -265,6 +265,7 @@ def validation_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         "",
     ]
     lines += table_lines(records, VALIDATION_CELLS)
+    lines += same_run_lines(records)
     scored = [(setting, r["summary"]) for (scenario, setting), r in records.items() if scenario == "nav15_current"]
     eligible = [(k, s) for k, s in scored if SETTINGS[k][0] == "macd" and s["kept_fraction"] <= 0.5]
     if len(scored) == len(VALIDATION_CELLS["nav15_current"]) and eligible:
@@ -278,6 +279,26 @@ def validation_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     else:
         lines += ["Not chosen yet: the N=15 cells are not all finished.", ""]
     return lines
+
+
+def same_run_lines(records: dict[tuple[str, str], dict]) -> list[str]:
+    """Cells of one scenario whose validation episodes are identical: a budget whose target the kept fraction
+    stays under never moves its multiplier off 0, so that run is the no-budget run (same seed, same start)."""
+    lines, seen = [], {}
+    for (scenario, setting), record in records.items():
+        key = (scenario, json.dumps(record["episodes"], sort_keys=True))
+        if key in seen:
+            kept, target = record["summary"]["kept_fraction"], SETTINGS[setting][2].get("target_kept_fraction")
+            why = (
+                f"its expected kept fraction in training stayed under its target ({target}; {kept:.2f} on these "
+                "episodes), so its multiplier never left 0 and it was the same run"
+                if target is not None and kept < target
+                else "not explained by a budget: a defect to find before these cells choose anything"
+            )
+            lines.append(f"- {scenario}: `{setting}` played exactly `{seen[key]}`'s episodes: {why}.")
+        else:
+            seen[key] = setting
+    return [*lines, ""] if lines else []
 
 
 def table_lines(records: dict[tuple[str, str], dict], scenarios: dict[str, list[str]]) -> list[str]:
