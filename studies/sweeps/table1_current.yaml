@@ -7,6 +7,8 @@
 # (TRANSFER: at best 34% validation success in 20 minutes, against 0%); each agent's own matched distance as reward did
 # worse (6%, then 0%); 2 epochs instead of 4 was about level per minute (30%). MACD-RL holds the kept fraction of in-range edges at 0.4
 # (the issue's target is <= 0.5 at N >= 15; without a budget the warm start kept 0.59).
+# The no-communication row (`none`: the same network, self-loops only) runs the nav15 cell with the same config,
+# budget and rule, from its N=6 model trained like the others (models/wip/current_n6).
 #   python train.py --sweep studies/sweeps/table1_current.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1_current
 # A cell cut by the end of a machine continues from its newest checkpoint; checkpoints that must outlive the
@@ -24,6 +26,7 @@ defaults:
 cells:
   - name: nav15
     team: 15
+    methods: [macd, transfer, none]   # the no-communication row at N=6 (its start) and N=15 only
     init_from: models/wip/current_n6/navigation_n6_{method}.zip
     timesteps: 4000000
   - name: nav20
