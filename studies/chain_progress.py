@@ -10,6 +10,7 @@ against minutes). A chain cut by the end of a session is a curve, not a result: 
 
 from __future__ import annotations
 
+import json
 import pathlib
 import sys
 
@@ -18,6 +19,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, publish  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 PLOT = ROOT / "studies" / "records" / "table1_current.png"
@@ -45,6 +47,38 @@ def plot(curves: dict[str, list[dict]]) -> None:
     plt.close(fig)
 
 
+def chosen_lines() -> list[str]:
+    """The ended cells' chosen models (``sweep_cell.json``: the checkpoint rule on validation episodes), beside
+    the shipped first-design model of the same team and method scored by the same rule on the same episodes
+    (``models/<name>.best.json``, written by ``tools/pick.py``)."""
+    rows = []
+    for path in sorted(WIP.glob("*/sweep_cell.json")):
+        record = json.loads(path.read_text())
+        cell, chosen = record["cell"], record["chosen"]
+        shipped = ROOT / "models" / f"{cell['env']}_n{cell['team']}_{cell['method']}.best.json"
+        before = "-"
+        if shipped.is_file():
+            old = json.loads(shipped.read_text())
+            same = old["validation_episodes"] == record["pick_episodes"] and old["validation_seed"] == VALIDATION_SEED
+            if same:
+                before = f"{old['chosen']['success']:.1%} / {old['chosen']['steps']:.2f}"
+        rows.append(
+            f"| {cell['id']} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
+            f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} |"
+        )
+    if not rows:
+        return []
+    return [
+        "",
+        f"Ended cells: the model the checkpoint rule chose (validation seeds {VALIDATION_SEED:,} + k), and the shipped "
+        "first-design model of the same team and method on the same episodes.",
+        "",
+        "| cell | validation episodes | chosen | success / steps | kept fraction | shipped first design |",
+        "|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
 def main() -> None:
     parser = benchmark_parser(__doc__)
     args = parser.parse_args()
@@ -57,7 +91,8 @@ def main() -> None:
         "kept fraction held at 0.4), one thread per cell, each beside one other training run (the other cell, a "
         "probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
-        "Curves: `studies/records/table1_current.png`. Unfinished: no model chosen, nothing shipped.",
+        "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
+        "rule (second table); nothing is shipped until the chain is.",
         "",
         "| cell | steps so far | minutes | last success / steps | best success / steps (at steps) | paper MACD-RL |",
         "|---|---|---|---|---|---|",
@@ -68,6 +103,7 @@ def main() -> None:
             f"| {cell} | {last['timesteps']:,} | {last['wall_time_min']:.0f} | {last['success']:.0%} / {last['steps']:.1f} "
             f"| {best['success']:.0%} / {best['steps']:.1f} ({best['timesteps']:,}) | {PAPER.get(cell.split('_')[0], '-')} |"
         )
+    lines += chosen_lines()
     if not args.check and not args.no_write:
         plot(curves)
     publish("table1_current", lines, write=not args.no_write, check=args.check)
