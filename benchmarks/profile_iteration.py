@@ -30,6 +30,7 @@ import yaml
 from results_md import benchmark_parser, machine, publish
 from torch.profiler import ProfilerActivity, profile
 from train_throughput import build
+from update_cost import timed
 
 from sb3_macd.training import CONFIG_DIR
 
@@ -78,25 +79,6 @@ def stage_steps(model) -> dict[str, Callable[[], th.Tensor]]:
     }
 
 
-def iteration_seconds(model, repeats: int) -> tuple[float, float]:
-    """Median seconds of ``collect_rollouts`` and ``train()`` over ``repeats`` iterations of ``learn()``."""
-    spent: dict[str, list[float]] = {"collect_rollouts": [], "train": []}
-    for name in spent:
-        original = getattr(model, name)
-
-        def timed(*args, _original=original, _name=name, **kwargs):
-            start = time.perf_counter()
-            out = _original(*args, **kwargs)
-            spent[_name].append(time.perf_counter() - start)
-            return out
-
-        setattr(model, name, timed)
-    model.learn(model.n_envs * model.n_steps * repeats, reset_num_timesteps=False)
-    for name in spent:
-        delattr(model, name)
-    return float(np.median(spent["collect_rollouts"])), float(np.median(spent["train"]))
-
-
 def top_ops(model) -> list[tuple[str, float]]:
     """The ops with the most self CPU time in one ``train()``, as (name, share of the total)."""
     state = {k: v.clone() for k, v in model.policy.state_dict().items()}
@@ -112,12 +94,12 @@ def top_ops(model) -> list[tuple[str, float]]:
 def profile_team(n_agents: int, config: dict, repeats: int) -> dict:
     model = build("cdn", n_agents, config)
     model.learn(model.n_envs * model.n_steps)  # warm-up; leaves a full rollout buffer
-    rollout, update = iteration_seconds(model, repeats)
+    rollout, update = timed(model, repeats)
     minibatches = model.n_epochs * -(-model.n_envs * model.n_steps // model.batch_size)
     stages = interleaved_seconds(stage_steps(model), repeats)
     model.policy.optimizer.zero_grad()
     return {"rollout": rollout, "update": update, "minibatch": update / minibatches, "stages": stages,
-            "ops": top_ops(model), "n_envs": model.n_envs}  # fmt: skip
+            "ops": top_ops(model)}  # fmt: skip
 
 
 def section(results: dict[int, dict], config: dict, threads: int, repeats: int, load: float) -> list[str]:

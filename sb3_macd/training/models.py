@@ -114,8 +114,9 @@ def reseed_segment(model: MACDPPO, seed: int) -> None:
     apart from the validation and evaluation episodes (plain integer seeds, :mod:`sb3_macd.seeds`).
     """
     sequence = np.random.SeedSequence([int(seed), int(model.num_timesteps)])
-    set_random_seed(int(sequence.generate_state(1)[0]))  # python, numpy, torch
-    model.action_space.seed(int(sequence.generate_state(2)[1]))
+    global_seed, action_seed = (int(v) for v in sequence.generate_state(2))
+    set_random_seed(global_seed)  # python, numpy, torch
+    model.action_space.seed(action_seed)
     model.get_env().seed(sequence)  # MultiAgentVecEnv: one child sequence per env, used at the next reset
 
 
