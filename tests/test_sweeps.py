@@ -14,7 +14,7 @@ from conftest import TINY_RUN
 
 from sb3_macd import runs, sweeps
 from sb3_macd.cli import evaluate_main, train_main
-from sb3_macd.training import TrainConfig, load_config, train
+from sb3_macd.training import VALIDATION_SEED, TrainConfig, load_config, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "sb3_macd" / "sweeps" / "smoke.yaml"
@@ -256,6 +256,23 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     assert pick._sweep_choice(tmp_path, 300, 8) == (chosen, [chosen])
     assert pick._sweep_choice(tmp_path, 100, 8) is None  # chosen on other episodes: pick.py evaluates again
     assert pick._sweep_choice(tmp_path, 300, 12) is None  # trained further after the sweep chose
+
+
+def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "tools" / "pick.py")
+    pick = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pick)
+    best_file = tmp_path / "m.best.json"
+    assert pick._against_shipped(best_file, {"success": 0.5, "steps": 30.0}, 300) is None  # nothing shipped
+    shipped = {"chosen": {"success": 0.9, "steps": 25.0}, "validation_episodes": 300, "validation_seed": VALIDATION_SEED}
+    best_file.write_text(json.dumps(shipped))
+    assert pick._against_shipped(best_file, {"success": 0.92, "steps": 40.0}, 300).startswith("better")
+    assert pick._against_shipped(best_file, {"success": 0.9, "steps": 24.0}, 300).startswith("better")  # ties: steps
+    assert pick._against_shipped(best_file, {"success": 0.9, "steps": 25.0}, 300).startswith("not better")
+    assert pick._against_shipped(best_file, {"success": 0.6, "steps": 20.0}, 300).startswith("not better")
+    assert pick._against_shipped(best_file, {"success": 0.99, "steps": 20.0}, 100) is None  # other episodes
 
 
 def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):

@@ -10,6 +10,10 @@ from training and from the evaluation seeds of the tables), then the fewest step
 shipped ``train.json`` then adds up the stages' timesteps (up to the chosen model) and minutes (whole runs).
 A finished sweep cell (``sweep_cell.json``, ``python train.py --sweep``) already chose by this rule: its choice is
 reused when it was made on as many validation episodes and the run has not been trained further since.
+
+A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
+validation success, then fewer steps) on the same validation episodes, as its ``<name>.best.json`` records them;
+otherwise nothing is written and the exit status is 1. ``--replace`` ships anyway (say why in models/README.md).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ def main() -> None:
     parser.add_argument("name", help="models/<name>.zip")
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
+    parser.add_argument("--replace", action="store_true", help="replace a shipped model even if validation prefers it")
     args = parser.parse_args()
     run = RunDir(args.run)
     if not run.training_file.is_file():
@@ -43,6 +48,11 @@ def main() -> None:
     best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
+    verdict = _against_shipped(HERE / f"{args.name}.best.json", best, args.episodes)
+    if verdict is not None:
+        print(verdict)
+        if not verdict.startswith("better") and not args.replace:
+            raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
     shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")
@@ -72,6 +82,20 @@ def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict,
     if int(record["pick_episodes"]) != episodes or int(record["result"]["timesteps"]) != int(trained):
         return None  # chosen on fewer episodes, or the run was trained further since
     return record["chosen"], record["candidates"]
+
+
+def _against_shipped(best_file: pathlib.Path, new: dict, episodes: int) -> str | None:
+    """How ``new`` compares with the model shipped under the same name, by the checkpoint rule on the same
+    validation episodes: ``"better ..."`` or ``"not better ..."``; None when nothing comparable is shipped."""
+    if not best_file.is_file():
+        return None
+    old = json.loads(best_file.read_text())
+    if old.get("validation_episodes") != episodes or old.get("validation_seed") != VALIDATION_SEED:
+        return None  # scored on other episodes: not comparable (the shipped one predates the rule)
+    shipped = old["chosen"]
+    scores = f"{new['success']:.1%} / {new['steps']:.2f} steps against the shipped {shipped['success']:.1%} / {shipped['steps']:.2f}"
+    better = (new["success"], -new["steps"]) > (shipped["success"], -shipped["steps"])
+    return f"{'better' if better else 'not better'} on {episodes} validation episodes: {scores}"
 
 
 def _start(record: dict) -> int:
