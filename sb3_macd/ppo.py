@@ -55,7 +55,8 @@ class MACDPPO(MACDUpdate, PPO):
     :param target_kept_fraction: a Lagrange multiplier ``lambda >= 0`` on the same expected kept fraction holds
         it near this target: after each update
         ``lambda += lagrange_lr * (kept - target)``, clipped at 0, and the loss gains ``lambda * kept``. None
-        disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
+        (the default, as in the paper; chosen on validation episodes at N=15, benchmarks/RESULTS.md "The filter's
+        trade-off on validation episodes") disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
     :param target_messages: a budget in messages instead of a fraction: the same multiplier holds the expected
         number of kept neighbours per agent per step at most at this many (``lambda += lagrange_lr * (messages -
         target) / target``, the loss gains ``lambda * messages / target``). Below the budget the multiplier decays
@@ -86,7 +87,7 @@ class MACDPPO(MACDUpdate, PPO):
         cd_kl_weight: float = 1.0,
         ratio_mode: str | None = None,
         comm_coef: float = 0.0,
-        target_kept_fraction: float | None = 0.4,
+        target_kept_fraction: float | None = None,
         lagrange_lr: float = 0.5,
         target_messages: float | None = None,
         tau_final: float | None = None,

@@ -22,6 +22,8 @@ from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 
 WIP = ROOT / "models" / "wip" / "table1_current"
+#: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
+TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
 PLOT = ROOT / "studies" / "records" / "table1_current.png"
 #: paper Table I, MACD-RL: success and steps per team size
 PAPER = {"nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
@@ -47,12 +49,23 @@ def plot(curves: dict[str, list[dict]]) -> None:
     plt.close(fig)
 
 
+def cell_folders() -> dict[str, pathlib.Path]:
+    """Each cell's record folder by its label: the chain's own, and the superseded target-0.4 cell's, labelled."""
+    folders = {path.name: path for path in sorted(WIP.glob("*")) if (path / "evaluations.jsonl").is_file()}
+    for path in sorted(TARGET40.glob("*")):
+        folders[f"{path.name} (kept held at 0.4, superseded)"] = path
+    return folders
+
+
 def chosen_lines() -> list[str]:
     """The ended cells' chosen models (``sweep_cell.json``: the checkpoint rule on validation episodes), beside
     the shipped first-design model of the same team and method scored by the same rule on the same episodes
     (``models/<name>.best.json``, written by ``tools/pick.py``)."""
     rows = []
-    for path in sorted(WIP.glob("*/sweep_cell.json")):
+    for label, folder in cell_folders().items():
+        path = folder / "sweep_cell.json"
+        if not path.is_file():
+            continue
         record = json.loads(path.read_text())
         cell, chosen = record["cell"], record["chosen"]
         shipped = ROOT / "models" / f"{cell['env']}_n{cell['team']}_{cell['method']}.best.json"
@@ -63,7 +76,7 @@ def chosen_lines() -> list[str]:
             if same:
                 before = f"{old['chosen']['success']:.1%} / {old['chosen']['steps']:.2f}"
         rows.append(
-            f"| {cell['id']} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
+            f"| {label} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
             f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} |"
         )
     if not rows:
@@ -82,13 +95,14 @@ def chosen_lines() -> list[str]:
 def main() -> None:
     parser = benchmark_parser(__doc__)
     args = parser.parse_args()
-    curves = {path.parent.name: read_jsonl(path) for path in sorted(WIP.glob("*/evaluations.jsonl"))}
+    curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in cell_folders().items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
         "",
         "`studies/sweeps/table1_current.yaml`: N=15 warm-started from `models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
-        "kept fraction held at 0.4), one thread per cell, each beside one other training run (the other cell, a "
+        "filter without a budget, as the filter study on validation episodes chose; the first MACD-RL cell, which "
+        "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside one other training run (the other cell, a "
         "probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "

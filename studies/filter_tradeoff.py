@@ -273,7 +273,12 @@ def validation_lines(records: dict[tuple[str, str], dict]) -> list[str]:
         name, summary = best
         lines += [
             f"**Chosen on validation: `{name}`** ({summary['success_mean']:.0f}% success, "
-            f"{summary['steps_mean']:.2f} steps, kept {summary['kept_fraction']:.2f} at N=15).",
+            f"{summary['steps_mean']:.2f} steps, kept {summary['kept_fraction']:.2f} at N=15). Followed through: "
+            f"MACDPPO's default and the MACD-RL configs set `target_kept_fraction` to "
+            f"`{json.dumps(SETTINGS[name][2].get('target_kept_fraction'))}`, and the current design's chains "
+            "(`studies/sweeps/table1_current.yaml`, `table2_current.yaml`) run it; the Table I chain's first MACD-RL "
+            "N=15 cell, trained before this choice with 0.4, is kept as a labelled record "
+            "(`studies/records/table1_current_target40/`, RESULTS \"table1_current\").",
             "",
         ]
     else:

@@ -37,10 +37,9 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapse onto the
   # prior and the filter reads noise (benchmarks/RESULTS.md, "The recipe"). The shipped N=6 model predates it.
   cd_kl_weight: 0.1
-  # No communication budget at N=6: the monotone f alone keeps about half of the in-range edges, in fewer steps
-  # than with a budget (benchmarks/RESULTS.md, "The filter's trade-off", nav6; the shipped model, kept 0.53:
-  # studies/sweeps/n6_filter.yaml). Larger teams hold the expected kept fraction at 0.4 (studies/sweeps/table1.yaml, the other
-  # configs), with a Lagrange multiplier.
+  # No communication budget, at every team size: on validation episodes at N=15 the monotone f alone (kept 0.43)
+  # beat holding the kept fraction at 0.5 or 0.4 (benchmarks/RESULTS.md, "The filter's trade-off on validation
+  # episodes"). The first design's N >= 15 chain (studies/sweeps/table1_shipped.yaml) held it at 0.4.
   target_kept_fraction: null
   lagrange_lr: 0.5
   comm_coef: 0.0

@@ -37,8 +37,10 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapsed onto
   # the prior and the 3v1 model's filter dropped every edge (benchmarks/RESULTS.md, "The recipe").
   cd_kl_weight: 0.1
-  # Communication budget: a Lagrange multiplier holds the expected kept fraction of in-range edges near 0.4.
-  target_kept_fraction: 0.4
+  # No communication budget: the filter study on validation episodes chose the monotone f alone over holding the
+  # kept fraction at 0.5 or 0.4 (benchmarks/RESULTS.md, "The filter's trade-off on validation episodes"; the
+  # shipped first-design models trained with 0.4).
+  target_kept_fraction: null
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000

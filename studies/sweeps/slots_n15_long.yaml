@@ -2,7 +2,7 @@
 # sets once they get as many steps? design_n15_alone gave each change 20 minutes, where 4 slots (about 4x the
 # env-steps/s) led: per-agent credit MACD-RL 68%, TRANSFER 46% best validation success. The Table I chain's N=15 cell
 # (entity sets, per-agent credit) ran 4M steps. This is that cell with the 4 slots: the same config, budget,
-# kept-fraction target and checkpoint rule as studies/sweeps/table1_current.yaml's nav15, per-agent credit, warm-started
+# filter (no kept-fraction target) and checkpoint rule as studies/sweeps/table1_current.yaml's nav15, per-agent credit, warm-started
 # from the shipped first-design N=6 model of each method (4 slots; its team critic starts fresh), for both methods.
 # A study: it chooses the observation, not a shipped model.
 #   python train.py --sweep studies/sweeps/slots_n15_long.yaml --workers 2 --threads 1     # resume: the same command
@@ -14,7 +14,6 @@ pick_episodes: 300
 defaults:
   env: navigation
   config: navigation_{method}_finetune.yaml
-  algo_kwargs: {target_kept_fraction: 0.4}
   eval_freq: 100000
   checkpoint_freq: 100000
 cells:

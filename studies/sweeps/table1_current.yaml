@@ -5,8 +5,12 @@
 # linearly to 0 over the cell's budget, shared reward). Chosen on validation probes (studies/design_n15_warm,
 # benchmarks/RESULTS.md "design_probe"): warm-starting from N=6 learns at N=15 where 15 minutes from scratch did not
 # (TRANSFER: at best 34% validation success in 20 minutes, against 0%); each agent's own matched distance as reward did
-# worse (6%, then 0%); 2 epochs instead of 4 was about level per minute (30%). MACD-RL holds the kept fraction of in-range edges at 0.4
-# (the issue's target is <= 0.5 at N >= 15; without a budget the warm start kept 0.59).
+# worse (6%, then 0%); 2 epochs instead of 4 was about level per minute (30%). MACD-RL's filter has no budget
+# (the monotone f alone): the filter study on validation episodes chose it at N=15 (kept 0.43, 25% validation success
+# after 200k steps, against 24% holding the kept fraction at 0.5 and 17% at 0.4; benchmarks/RESULTS.md "The filter's
+# trade-off on validation episodes"). The first MACD-RL N=15 cell of this chain held it at 0.4, as the study had not
+# chosen yet; its record stays in studies/records/table1_current_target40/ (91.7% / 27.73 steps on 300 validation
+# episodes after 4M steps, kept 0.27).
 # The no-communication row (`none`: the same network, self-loops only) runs the nav15 cell with the same config,
 # budget and rule, from its N=6 model trained like the others (models/wip/current_n6).
 #   python train.py --sweep studies/sweeps/table1_current.yaml --workers 2      # resume: the same command
@@ -20,7 +24,6 @@ pick_episodes: 300
 defaults:
   env: navigation
   config: navigation_{method}_finetune.yaml
-  algo_kwargs: {target_kept_fraction: 0.4}
   eval_freq: 100000
   checkpoint_freq: 100000
 cells:
