@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import yaml
 from conftest import TINY_RUN
@@ -178,6 +179,28 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
     row = tables["navigation"][0]
     assert row["team"] == "3" and row["macd seeds"] == 2 and row["transfer seeds"] == 2
     assert 0 <= row["macd success"] <= 100 and row["macd messages"] >= 0 and len(row["macd vs transfer"].split()) == 3
+
+
+def test_the_tables_mark_every_communicating_method_against_no_communication_when_it_ran():
+    from sb3_macd.evaluation import EpisodeResults
+
+    rng = np.random.default_rng(0)
+
+    def results(steps_mean):
+        steps = rng.normal(steps_mean, 2.0, size=200)
+        return EpisodeResults("m", np.ones(200), steps, -steps / 100, np.ones(200), np.ones(200))
+
+    entries = [
+        {"env": "predator_prey", "team": "3v1", "method": m, "seed": 0, "result": results(mean)}
+        for m, mean in (("macd", 15.0), ("transfer", 15.0), ("none", 20.0))
+    ]
+    payload, text = sweeps.paper_tables(entries)
+    row = payload["predator_prey"][0]
+    assert row["macd vs transfer"] == "= = =" and row["none vs transfer"] == "= - -"
+    assert row["macd vs none"] == "= + +" and row["transfer vs none"] == "= + +" and "none vs none" not in row
+    assert "| MACD-RL vs no communication | TRANSFER vs no communication |" in text
+    without = sweeps.paper_tables([e for e in entries if e["method"] != "none"])[0]["predator_prey"][0]
+    assert not any(k.endswith("vs none") for k in without)
 
 
 def test_a_tiny_search_writes_a_config_train_py_reads(tmp_path):

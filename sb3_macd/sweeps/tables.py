@@ -72,7 +72,8 @@ def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None 
             if several
             else "One seed: means over episodes; Welch's t-test (5%) over episodes."
         )
-        + " Marks: success/steps/reward against TRANSFER; + better, = no significant difference, - worse."
+        + " Marks: success/steps/reward against TRANSFER, and against no communication where it ran; + better,"
+        " = no significant difference, - worse."
     )
     payload, text = paper_tables(entries, fmt)
     if fmt == "json":
@@ -84,7 +85,8 @@ def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None 
 
 def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: bool = True) -> tuple[dict, str]:
     """The paper's layout from evaluated models: one table per scenario, one row per team size; per method the
-    success (%), steps, reward and messages per agent per step, and Welch marks of each method against TRANSFER.
+    success (%), steps, reward and messages per agent per step, and Welch marks of each method against TRANSFER
+    (and of each communicating method against ``none``, no communication, when it ran).
 
     :param entries: dicts with ``env``, ``team``, ``method``, ``seed`` and ``result`` (an ``EpisodeResults``).
         Several seeds of a cell give the mean +- std over seeds of the per-seed means, and the t-test runs over
@@ -107,12 +109,14 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
 
 
 COLUMNS = ("success", "steps", "reward", "messages")
+#: the ablation every communicating method is also marked against, when a sweep ran it
+NO_COMMUNICATION = "none"
 #: the methods as the tables name them
 LABELS = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all", "none": "no communication"}
 
 
 def _table_row(team: str, runs_of: dict[str, list]) -> dict[str, Any]:
-    """One team's row: per method the mean (and std over seeds) of each column, and the marks against TRANSFER."""
+    """One team's row: per method the mean (and std over seeds) of each column, and the marks against TRANSFER and none."""
     row: dict[str, Any] = {"team": team}
     pooled = {}
     for method, runs in runs_of.items():
@@ -123,11 +127,12 @@ def _table_row(team: str, runs_of: dict[str, list]) -> dict[str, Any]:
             row[f"{method} {metric} std"] = float(np.std(per_seed)) if len(per_seed) > 1 else None
         if runs:
             pooled[method] = {m: np.concatenate([getattr(r, m) for r in runs]) for m in METRICS}
-    for method in runs_of:
-        if method != BASELINE and method in pooled and BASELINE in pooled:
-            row[f"{method} vs {BASELINE}"] = " ".join(
-                welch_mark(pooled[method][m], pooled[BASELINE][m], HIGHER_IS_BETTER[m]) for m in METRICS
-            )
+    for base in (BASELINE, NO_COMMUNICATION):  # against TRANSFER; and, when it ran, against no communication
+        for method in runs_of:
+            if method != base and method in pooled and base in pooled:
+                row[f"{method} vs {base}"] = " ".join(
+                    welch_mark(pooled[method][m], pooled[base][m], HIGHER_IS_BETTER[m]) for m in METRICS
+                )
     return row
 
 
@@ -146,8 +151,8 @@ def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], ti
     for method in methods:
         label = LABELS.get(method, method)
         shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
-    marks = [k for k in header if k.endswith(f"vs {BASELINE}")]
-    shown += [f"{LABELS.get(k.split(' vs ')[0], k.split(' vs ')[0])} vs {LABELS[BASELINE]}" for k in marks]
+    marks = [k for k in header if k.endswith((f" vs {BASELINE}", f" vs {NO_COMMUNICATION}"))]
+    shown += [" vs ".join(LABELS.get(name, name) for name in k.split(" vs ")) for k in marks]
     lines = [f"**{TABLES[env]}**", ""] if titles else []
     lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
     for row in rows:
