@@ -1,11 +1,16 @@
 """Where the current design's Table I chain stands: its cells' validation curves, from their committed records.
 
     python studies/chain_progress.py [--no-write | --check]
+    python studies/chain_progress.py --score-start     # (re)score the N=6 start against the shipped N=6 models
 
 Reads ``models/wip/table1_current/<cell>/evaluations.jsonl`` (50 validation episodes every 100k steps, written by
 ``train.py --sweep studies/sweeps/table1_current.yaml``; models/wip/README.md) and writes the "table1_current"
 section of benchmarks/RESULTS.md and ``studies/records/table1_current.png`` (validation success against env-steps and
 against minutes). A chain cut by the end of a session is a curve, not a result: no model is chosen until a cell ends.
+
+The chain's N=6 start (``models/wip/current_n6``) is scored beside the shipped first-design N=6 models on the same
+300 validation episodes (``--score-start`` writes ``studies/records/table1_current_start.json``; the section reads it),
+which decides whether the current design's N=6 models may replace the shipped ones.
 """
 
 from __future__ import annotations
@@ -25,6 +30,12 @@ WIP = ROOT / "models" / "wip" / "table1_current"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
 PLOT = ROOT / "studies" / "records" / "table1_current.png"
+START = ROOT / "studies" / "records" / "table1_current_start.json"
+START_MODELS = {
+    "current design, chain start": [WIP.parent / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")],
+    "first design, shipped": [ROOT / "models" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer")],
+}
+START_EPISODES = 300
 #: paper Table I, MACD-RL: success and steps per team size
 PAPER = {"nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
 
@@ -92,9 +103,48 @@ def chosen_lines() -> list[str]:
     ]
 
 
+def score_start() -> None:
+    """Score the chain's N=6 start and the shipped N=6 models on the same validation episodes; write START."""
+    from sb3_macd.training import evaluate_saved_model
+
+    rows = []
+    for design, paths in START_MODELS.items():
+        for path in paths:
+            summary = evaluate_saved_model(path, START_EPISODES, VALIDATION_SEED)[0].summary()
+            keep = ("success_mean", "steps_mean", "reward_mean", "kept_fraction")
+            rows.append({"design": design, "model": str(path.relative_to(ROOT)), **{k: round(summary[k], 4) for k in keep}})
+            print(rows[-1])
+    START.write_text(json.dumps({"episodes": START_EPISODES, "seed": VALIDATION_SEED, "rows": rows}, indent=1) + "\n")
+
+
+def start_lines() -> list[str]:
+    """The N=6 start beside the shipped N=6 models, from START."""
+    if not START.is_file():
+        return []
+    record = json.loads(START.read_text())
+    lines = [
+        "",
+        f"The chain's N=6 start beside the shipped N=6 models, {record['episodes']} validation episodes (seeds "
+        f"{record['seed']:,} + k, deterministic; `--score-start`, `studies/records/{START.name}`). A model of the current "
+        "design replaces a shipped one only when validation says it is better.",
+        "",
+        "| design | model | success % | steps | reward | kept fraction |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in record["rows"]:
+        lines.append(
+            f"| {r['design']} | `{r['model']}` | {r['success_mean']:.1f} | {r['steps_mean']:.2f} | {r['reward_mean']:.3f} "
+            f"| {r['kept_fraction']:.2f} |"
+        )
+    return lines
+
+
 def main() -> None:
     parser = benchmark_parser(__doc__)
+    parser.add_argument("--score-start", action="store_true", help="(re)score the N=6 start, then write the section")
     args = parser.parse_args()
+    if args.score_start:
+        score_start()
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in cell_folders().items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
@@ -118,6 +168,7 @@ def main() -> None:
             f"| {best['success']:.0%} / {best['steps']:.1f} ({best['timesteps']:,}) | {PAPER.get(cell.split('_')[0], '-')} |"
         )
     lines += chosen_lines()
+    lines += start_lines()
     if not args.check and not args.no_write:
         plot(curves)
     publish("table1_current", lines, write=not args.no_write, check=args.check)
