@@ -281,21 +281,30 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     assert pick._sweep_choice(tmp_path, 300, 12) is None  # trained further after the sweep chose
 
 
-def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(tmp_path):
+def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(tmp_path, monkeypatch):
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "tools" / "pick.py")
     pick = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pick)
-    best_file = tmp_path / "m.best.json"
-    assert pick._against_shipped(best_file, {"success": 0.5, "steps": 30.0}, 300) is None  # nothing shipped
+    shipped_zip = tmp_path / "m.zip"
+    assert pick._against_shipped(shipped_zip, {"success": 0.5, "steps": 30.0}, 300) is None  # nothing shipped
+    shipped_zip.write_bytes(b"")
     shipped = {"chosen": {"success": 0.9, "steps": 25.0}, "validation_episodes": 300, "validation_seed": VALIDATION_SEED}
-    best_file.write_text(json.dumps(shipped))
-    assert pick._against_shipped(best_file, {"success": 0.92, "steps": 40.0}, 300).startswith("better")
-    assert pick._against_shipped(best_file, {"success": 0.9, "steps": 24.0}, 300).startswith("better")  # ties: steps
-    assert pick._against_shipped(best_file, {"success": 0.9, "steps": 25.0}, 300).startswith("not better")
-    assert pick._against_shipped(best_file, {"success": 0.6, "steps": 20.0}, 300).startswith("not better")
-    assert pick._against_shipped(best_file, {"success": 0.99, "steps": 20.0}, 100) is None  # other episodes
+    (tmp_path / "m.best.json").write_text(json.dumps(shipped))
+    assert pick._against_shipped(shipped_zip, {"success": 0.92, "steps": 40.0}, 300).startswith("better")
+    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 24.0}, 300).startswith("better")  # ties: steps
+    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 25.0}, 300).startswith("not better")
+    assert pick._against_shipped(shipped_zip, {"success": 0.6, "steps": 20.0}, 300).startswith("not better")
+
+    class Scored:  # the shipped model scored on the episodes asked for, when its record has other ones
+        def summary(self):
+            return {"success_mean": 95.0, "steps_mean": 22.0}
+
+    calls = []
+    monkeypatch.setattr(pick, "evaluate_saved_model", lambda path, n, seed: calls.append((path, n, seed)) or (Scored(), None))
+    assert pick._against_shipped(shipped_zip, {"success": 0.94, "steps": 20.0}, 100).startswith("not better")
+    assert calls == [(shipped_zip, 100, VALIDATION_SEED)]
 
 
 def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):

@@ -12,8 +12,8 @@ A finished sweep cell (``sweep_cell.json``, ``python train.py --sweep``) already
 reused when it was made on as many validation episodes and the run has not been trained further since.
 
 A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
-validation success, then fewer steps) on the same validation episodes, as its ``<name>.best.json`` records them;
-otherwise nothing is written and the exit status is 1. ``--replace`` ships anyway (say why in models/README.md).
+validation success, then fewer steps) on the same validation episodes (its ``<name>.best.json``'s scores when they
+were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1. ``--replace`` ships anyway (say why in models/README.md).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import shutil
 
 from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.runs import RunDir
-from sb3_macd.training import VALIDATION_SEED, choose_model
+from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
 
@@ -48,7 +48,7 @@ def main() -> None:
     best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
-    verdict = _against_shipped(HERE / f"{args.name}.best.json", best, args.episodes)
+    verdict = _against_shipped(HERE / f"{args.name}.zip", best, args.episodes)
     if verdict is not None:
         print(verdict)
         if not verdict.startswith("better") and not args.replace:
@@ -84,15 +84,19 @@ def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict,
     return record["chosen"], record["candidates"]
 
 
-def _against_shipped(best_file: pathlib.Path, new: dict, episodes: int) -> str | None:
-    """How ``new`` compares with the model shipped under the same name, by the checkpoint rule on the same
-    validation episodes: ``"better ..."`` or ``"not better ..."``; None when nothing comparable is shipped."""
-    if not best_file.is_file():
+def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> str | None:
+    """How ``new`` compares with the model shipped as ``shipped_zip``, by the checkpoint rule on the same
+    validation episodes: ``"better ..."`` or ``"not better ..."``; None when nothing is shipped under that name.
+    The shipped model's score is its ``.best.json``'s when that was made on these episodes, else it is measured."""
+    if not shipped_zip.is_file():
         return None
-    old = json.loads(best_file.read_text())
-    if old.get("validation_episodes") != episodes or old.get("validation_seed") != VALIDATION_SEED:
-        return None  # scored on other episodes: not comparable (the shipped one predates the rule)
-    shipped = old["chosen"]
+    record = shipped_zip.with_suffix(".best.json")
+    old = json.loads(record.read_text()) if record.is_file() else {}
+    if old.get("validation_episodes") == episodes and old.get("validation_seed") == VALIDATION_SEED:
+        shipped = old["chosen"]
+    else:  # scored on other episodes, or never: score it on these
+        summary = evaluate_saved_model(shipped_zip, episodes, VALIDATION_SEED)[0].summary()
+        shipped = {"success": summary["success_mean"] / 100, "steps": summary["steps_mean"]}
     scores = f"{new['success']:.1%} / {new['steps']:.2f} steps against the shipped {shipped['success']:.1%} / {shipped['steps']:.2f}"
     better = (new["success"], -new["steps"]) > (shipped["success"], -shipped["steps"])
     return f"{'better' if better else 'not better'} on {episodes} validation episodes: {scores}"
