@@ -56,7 +56,8 @@ class MACDPPO(MACDUpdate, PPO):
         it near this target: after each update
         ``lambda += lagrange_lr * (kept - target)``, clipped at 0, and the loss gains ``lambda * kept``. None
         (the default, as in the paper; chosen on validation episodes at N=15, benchmarks/RESULTS.md "The filter's
-        trade-off on validation episodes") disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other methods ignore these terms.
+        trade-off on validation episodes") disables it. Only MACD-RL (``comm="cdn"``) has a filter; the other
+        methods ignore these terms.
     :param target_messages: a budget in messages instead of a fraction: the same multiplier holds the expected
         number of kept neighbours per agent per step at most at this many (``lambda += lagrange_lr * (messages -
         target) / target``, the loss gains ``lambda * messages / target``). Below the budget the multiplier decays

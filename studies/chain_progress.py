@@ -32,7 +32,9 @@ TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
 PLOT = ROOT / "studies" / "records" / "table1_current.png"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
-    "current design, chain start": [WIP.parent / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")],
+    "current design, chain start": [
+        WIP.parent / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")
+    ],
     "first design, shipped": [ROOT / "models" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer")],
 }
 START_EPISODES = 300
@@ -152,8 +154,8 @@ def main() -> None:
         "`studies/sweeps/table1_current.yaml`: N=15 warm-started from `models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
         "filter without a budget, as the filter study on validation episodes chose; the first MACD-RL cell, which "
-        "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside one other training run (the other cell, a "
-        "probe or another sweep). 50 validation episodes every 100k "
+        "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "
+        "one other training run (the other cell, a probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
         "rule (second table); nothing is shipped until the chain is.",

@@ -278,7 +278,7 @@ def validation_lines(records: dict[tuple[str, str], dict]) -> list[str]:
             f"`{json.dumps(SETTINGS[name][2].get('target_kept_fraction'))}`, and the current design's chains "
             "(`studies/sweeps/table1_current.yaml`, `table2_current.yaml`) run it; the Table I chain's first MACD-RL "
             "N=15 cell, trained before this choice with 0.4, is kept as a labelled record "
-            "(`studies/records/table1_current_target40/`, RESULTS \"table1_current\").",
+            '(`studies/records/table1_current_target40/`, RESULTS "table1_current").',
             "",
         ]
     else:

@@ -307,6 +307,35 @@ def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(
     assert calls == [(shipped_zip, 100, VALIDATION_SEED)]
 
 
+def test_the_prey_choice_takes_the_prey_on_which_no_communication_is_clearly_slower_in_both_teams():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("prey_choice", ROOT / "studies" / "prey_choice.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    rng = np.random.default_rng(0)
+
+    def record(steps_mean):
+        steps = rng.normal(steps_mean, 2.0, size=300)
+        return {"cell": "c", "success": [1.0] * 300, "steps": steps.tolist(), "reward": (-steps / 100).tolist()}
+
+    def records(none_slower):  # prey -> teams on which none takes 4 more steps than TRANSFER
+        out = {}
+        for prey in study.PREYS:
+            for team in study.TEAMS:
+                out[(prey, team, "transfer")] = record(16.0)
+                out[(prey, team, "none")] = record(20.0 if team in none_slower.get(prey, ()) else 16.0)
+        return out
+
+    assert study.choose(records({"evade": study.TEAMS}))[0] == "evade"
+    assert study.choose(records({"evade": study.TEAMS, "flee": study.TEAMS}))[0] == "flee"  # the default first
+    prey, matters = study.choose(records({"evade": ("3v1",)}))  # in one team only: not clearly
+    assert prey == "flee" and not any(matters.values())
+    partial = records({})
+    del partial[("evade", "7v2", "none")]
+    assert study.choose(partial)[0] is None  # not every cell scored: no choice
+
+
 def test_a_cell_is_offered_to_a_worker_only_once_the_cell_it_starts_from_is_done(tmp_path):
     from ray.tune.search import Searcher
 

@@ -13,7 +13,8 @@ reused when it was made on as many validation episodes and the run has not been 
 
 A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
 validation success, then fewer steps) on the same validation episodes (its ``<name>.best.json``'s scores when they
-were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1. ``--replace`` ships anyway (say why in models/README.md).
+were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1.
+``--replace`` ships anyway (say why in models/README.md).
 """
 
 from __future__ import annotations
@@ -97,7 +98,10 @@ def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> str
     else:  # scored on other episodes, or never: score it on these
         summary = evaluate_saved_model(shipped_zip, episodes, VALIDATION_SEED)[0].summary()
         shipped = {"success": summary["success_mean"] / 100, "steps": summary["steps_mean"]}
-    scores = f"{new['success']:.1%} / {new['steps']:.2f} steps against the shipped {shipped['success']:.1%} / {shipped['steps']:.2f}"
+    scores = (
+        f"{new['success']:.1%} / {new['steps']:.2f} steps against the shipped "
+        f"{shipped['success']:.1%} / {shipped['steps']:.2f}"
+    )
     better = (new["success"], -new["steps"]) > (shipped["success"], -shipped["steps"])
     return f"{'better' if better else 'not better'} on {episodes} validation episodes: {scores}"
 

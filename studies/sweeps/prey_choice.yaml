@@ -6,7 +6,7 @@
 # than TRANSFER (Welch 5%) in both teams, the default prey if both do. MACD-RL is left out on purpose: the prey is
 # chosen on the baseline and the ablation, so that the choice cannot favour the filter.
 #   python train.py --sweep studies/sweeps/prey_choice.yaml --workers 2
-#   python evaluate.py --sweep runs/sweeps/prey_choice --seed 500000     # validation seeds: the choice's episodes
+#   python studies/prey_choice.py --score        # the rule on 300 validation episodes per cell (RESULTS "prey_choice")
 name: prey_choice
 methods: [transfer, none]
 seeds: [0]
