@@ -118,3 +118,16 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
         assert tiny.count("n_steps=32") == block.count('MACDPPO("MACDPolicy", env,')
         exec(compile(tiny, "README.md", "exec"), {})
     assert (tmp_path / "macd.zip").is_file()
+
+
+def test_every_figure_in_the_readme_prose_comes_from_a_results_section():
+    """A decimal quoted in the README's prose (tables are tools/ship.py's output) must appear in
+    benchmarks/RESULTS.md or models/README.md, where a script wrote it: a figure changed there and not here fails."""
+    import re
+
+    repo = ROOT.parent
+    prose = "\n".join(line for line in (repo / "README.md").read_text().splitlines() if not line.lstrip().startswith("|"))
+    sources = (repo / "benchmarks" / "RESULTS.md").read_text() + (repo / "models" / "README.md").read_text()
+    figures = set(re.findall(r"(?<![\w.])(\d+\.\d+)", prose))
+    assert len(figures) > 20  # the check reads the README's figures at all
+    assert sorted(f for f in figures if f not in sources) == []
