@@ -39,7 +39,7 @@ START_MODELS = {
 }
 START_EPISODES = 300
 #: paper Table I, MACD-RL: success and steps per team size
-PAPER = {"nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
+PAPER = {"nav6": "100% / 14.17", "nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
 
 
 def plot(curves: dict[str, list[dict]]) -> None:
@@ -151,7 +151,7 @@ def main() -> None:
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
         "",
-        "`studies/sweeps/table1_current.yaml`: N=15 warm-started from `models/wip/current_n6` with "
+        "`studies/sweeps/table1_current.yaml`: N=15 (and the N=6 row, 1M steps) warm-started from `models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
         "filter without a budget, as the filter study on validation episodes chose; the first MACD-RL cell, which "
         "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "

@@ -32,6 +32,14 @@ cells:
     methods: [macd, transfer, none]   # the no-communication row at N=6 (its start) and N=15 only
     init_from: models/wip/current_n6/navigation_n6_{method}.zip
     timesteps: 4000000
+  # The N=6 row: the chain's start fine-tuned at N=6 with the same config and rule (the start itself, trained to 95%
+  # and stopped, gets 90-95% on 300 validation episodes, below the shipped first-design N=6 models; RESULTS
+  # "table1_current"). A sibling of nav15, not its start: nav15 had run from the start when this cell was added.
+  - name: nav6
+    team: 6
+    methods: [macd, transfer, none]
+    init_from: models/wip/current_n6/navigation_n6_{method}.zip
+    timesteps: 1000000
   - name: nav20
     team: 20
     init_from: nav15
