@@ -151,7 +151,8 @@ def main() -> None:
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
         "",
-        "`studies/sweeps/table1_current.yaml`: N=15 (and the N=6 row, 1M steps) warm-started from `models/wip/current_n6` with "
+        "`studies/sweeps/table1_current.yaml`: N=15 (and the N=6 row, 1M steps) warm-started from "
+        "`models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
         "filter without a budget, as the filter study on validation episodes chose; the first MACD-RL cell, which "
         "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "
