@@ -20,7 +20,7 @@ policy_kwargs:
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 4
   learning_rate: lin_3.0e-4
   gamma: 0.97
   gae_lambda: 0.95
@@ -35,6 +35,8 @@ eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.8
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 10.0
 coverage_bonus: 0.0

@@ -18,8 +18,8 @@ sys.path.insert(
 )  # results_md (and the paper scripts) beside it
 from results_md import benchmark_parser, machine, publish  # noqa: E402
 
-from sb3_macd import MACDPPO, make_vec_env  # noqa: E402
-from sb3_macd.evaluation import HIGHER_IS_BETTER, METRICS, run_episodes, welch_mark  # noqa: E402
+from sb3_macd.evaluation import EVAL_SEED, HIGHER_IS_BETTER, METRICS, welch_mark  # noqa: E402
+from sb3_macd.training import evaluate_saved_model  # noqa: E402
 
 MODELS = pathlib.Path(__file__).resolve().parent.parent / "models"
 
@@ -41,12 +41,11 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for n in (6, 15, 20, 29):
-        env_kwargs = {"n_agents": n}
         results = {}
         for method in ("macd", "transfer"):
+            # on the scenario the model was trained on (its observation slots too), at team size n
             path = MODELS / f"navigation_n6_{method}.zip"
-            model = MACDPPO.load(path, env=make_vec_env("navigation", 1, **env_kwargs), device="cpu")
-            results[method] = run_episodes(model, "navigation", env_kwargs, args.episodes, name=method)
+            results[method] = evaluate_saved_model(path, args.episodes, EVAL_SEED, name=method, n_agents=n)[0]
         cells = []
         for method in ("macd", "transfer"):
             s = results[method].summary()
