@@ -245,9 +245,12 @@ def test_a_pair_must_share_one_recipe_and_budget():
     longer = {**transfer, "total_timesteps": transfer["total_timesteps"] + 800_000}
     with pytest.raises(ValueError, match="total_timesteps"):
         check_same_recipe({"macd": macd, "transfer": longer})
-    # The shipped N=6 pair of the first design: its third stage ran 4 epochs for MACD-RL and 10 for TRANSFER.
-    shipped = {m: yaml.safe_load(open(f"models/navigation_n6_{m}.yaml")) for m in ("macd", "transfer")}
-    assert recipe_differences(*shipped.values()) == ["algo_kwargs.n_epochs: 4 != 10"]
+    # What the shipped N=6 pair once was: its third stage ran 4 epochs for MACD-RL and 10 for TRANSFER.
+    ten = {**transfer, "algo_kwargs": {**transfer["algo_kwargs"], "n_epochs": 10}}
+    assert recipe_differences(macd, ten) == [f"algo_kwargs.n_epochs: {macd['algo_kwargs']['n_epochs']} != 10"]
+    assert recipe_differences(macd, {**ten, "policy_kwargs": {**macd["policy_kwargs"], "tau": 0.5}}) == [
+        f"algo_kwargs.n_epochs: {macd['algo_kwargs']['n_epochs']} != 10"
+    ]  # MACD-RL's own settings (the Gumbel temperature) are not the recipe
 
 
 @pytest.mark.parametrize("stage", ["navigation_{m}.yaml", "navigation_{m}_finetune.yaml", "predator_prey_{m}.yaml"])
