@@ -2,8 +2,9 @@
 # 5v2, 7v2, 7v4 for MACD-RL, TRANSFER and "none" (the same network, self-loops only), three training seeds each, one
 # chain per method and seed (3v1 from scratch, then each team from the one before), the package's
 # predator_prey_<method>.yaml and 600k steps a cell for every method. The prey is the one studies/sweeps/prey_choice.yaml
-# chooses on validation episodes (set env_kwargs.prey_policy here to that choice before running; the default, "flee",
-# until then). The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test
+# chose on validation episodes before any cell here ran (studies/prey_choice.py, RESULTS "prey_choice"): "evade", on
+# which no communication needs significantly more steps than TRANSFER at 3v1 (20.80 against 18.55) and 7v2 (17.04
+# against 15.74); on the default fleeing prey it does not (16.73 / 16.55, 13.50 / 13.18). The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test
 # over the pooled episodes, marks against TRANSFER); the shipped zip of a cell is seed 0's.
 #   python train.py --sweep studies/sweeps/table2_current.yaml --workers 2 --threads 1     # resume: the same command
 name: table2_current
@@ -13,6 +14,7 @@ pick_episodes: 300
 defaults:
   env: predator_prey
   config: predator_prey_{method}.yaml
+  env_kwargs: {prey_policy: evade}
   timesteps: 600000
 cells:
   - name: pp3v1
