@@ -25,6 +25,7 @@ from results_md import benchmark_parser, publish  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
+from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E402
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
@@ -82,12 +83,8 @@ def chosen_lines() -> list[str]:
         record = json.loads(path.read_text())
         cell, chosen = record["cell"], record["chosen"]
         shipped = ROOT / "models" / f"{cell['env']}_n{cell['team']}_{cell['method']}.best.json"
-        before = "-"
-        if shipped.is_file():
-            old = json.loads(shipped.read_text())
-            same = old["validation_episodes"] == record["pick_episodes"] and old["validation_seed"] == VALIDATION_SEED
-            if same:
-                before = f"{old['chosen']['success']:.1%} / {old['chosen']['steps']:.2f}"
+        old = recorded_choice(shipped, record["pick_episodes"])
+        before = "-" if old is None else f"{old['success']:.1%} / {old['steps']:.2f}"
         rows.append(
             f"| {label} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
             f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} |"
@@ -107,8 +104,6 @@ def chosen_lines() -> list[str]:
 
 def score_start() -> None:
     """Score the chain's N=6 start and the shipped N=6 models on the same validation episodes; write START."""
-    from sb3_macd.training import evaluate_saved_model
-
     rows = []
     for design, paths in START_MODELS.items():
         for path in paths:

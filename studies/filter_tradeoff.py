@@ -212,11 +212,7 @@ def load_records(store: pathlib.Path = STORE) -> dict[tuple[str, str], dict]:
 
 
 def as_results(record: dict) -> EpisodeResults:
-    import numpy as np
-
-    episodes = {k: np.array(v, dtype=float) for k, v in record["episodes"].items()}
-    episodes["success"] = episodes["success"].astype(bool)
-    return EpisodeResults(record["setting"], **episodes)
+    return EpisodeResults.from_json(record, name=record["setting"])
 
 
 SETTINGS_TEXT = [

@@ -20,8 +20,6 @@ import json
 import pathlib
 import sys
 
-import numpy as np
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, machine, publish  # noqa: E402
@@ -48,21 +46,20 @@ def score(sweep: pathlib.Path, episodes: int) -> None:
     for run in cells:
         record = run.sweep_cell()
         cell, config = record["cell"], record["config"]
-        result, model = evaluate_saved_model(run.chosen_model_file, episodes, VALIDATION_SEED)
+        result = evaluate_saved_model(run.chosen_model_file, episodes, VALIDATION_SEED, name=cell["id"])[0]
         out = {
-            "cell": cell["id"],
             "method": cell["method"],
             "team": cell["team"],
             "prey": config["env_kwargs"].get("prey_policy", DEFAULT_PREY),
             "chosen": record["chosen"],
             "trained_timesteps": record["result"]["timesteps"],
-            "episodes": episodes,
             "seed": VALIDATION_SEED,
             "machine": machine(),
-            **{m: np.asarray(getattr(result, m)).tolist() for m in METRICS},
+            **result.to_json(),  # name, summary, per-episode results
         }
         (RECORDS / f"{cell['id']}.json").write_text(json.dumps(out) + "\n")
-        print(cell["id"], out["prey"], f"success {np.mean(out['success']):.1%}, steps {np.mean(out['steps']):.2f}")
+        summary = result.summary()
+        print(cell["id"], out["prey"], f"success {summary['success_mean']:.1f}%, steps {summary['steps_mean']:.2f}")
 
 
 def load_records() -> dict[tuple[str, str, str], dict]:
@@ -75,7 +72,7 @@ def load_records() -> dict[tuple[str, str, str], dict]:
 
 
 def as_results(record: dict) -> EpisodeResults:
-    return EpisodeResults(record["cell"], *(np.asarray(record[m], dtype=float) for m in METRICS))
+    return EpisodeResults.from_json(record)
 
 
 def choose(records: dict[tuple[str, str, str], dict]) -> tuple[str | None, dict[str, bool]]:
@@ -105,7 +102,7 @@ def section(records: dict[tuple[str, str, str], dict]) -> list[str]:
         "scratch with the package's predator-prey configs (600k steps a cell, seed 0), each cell's model chosen by "
         "the checkpoint rule; here each chosen model on "
         + (
-            f"{any_record['episodes']} validation episodes (seeds {any_record['seed']:,} + k, deterministic; "
+            f"{any_record['summary']['episodes']} validation episodes (seeds {any_record['seed']:,} + k, deterministic; "
             f"{any_record['machine']}). "
             if any_record
             else "validation episodes. "
@@ -122,7 +119,8 @@ def section(records: dict[tuple[str, str, str], dict]) -> list[str]:
             base, ablation = records.get((prey, team, "transfer")), records.get((prey, team, "none"))
             cells = []
             for r in (base, ablation):
-                cells += ["-", "-"] if r is None else [f"{100 * np.mean(r['success']):.1f}", f"{np.mean(r['steps']):.2f}"]
+                s = None if r is None else r["summary"]
+                cells += ["-", "-"] if s is None else [f"{s['success_mean']:.1f}", f"{s['steps_mean']:.2f}"]
             marks = "-"
             if base is not None and ablation is not None:
                 a, b = as_results(ablation), as_results(base)

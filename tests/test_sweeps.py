@@ -22,6 +22,16 @@ SMOKE = ROOT / "sb3_macd" / "sweeps" / "smoke.yaml"
 TINY_CELL = {k: v for k, v in TINY_RUN.items() if k not in ("env", "method", "total_timesteps", "torch_threads")}
 
 
+def load_script(relative_path):
+    """A script of the repository (``tools/pick.py``, ``studies/prey_choice.py``) imported as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(pathlib.Path(relative_path).stem, ROOT / relative_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def write_spec(folder, **spec):
     path = folder / "spec.yaml"
     path.write_text(yaml.safe_dump(spec))
@@ -267,11 +277,7 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
 
 
 def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "tools" / "pick.py")
-    pick = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pick)
+    pick = load_script("tools/pick.py")
     assert pick._sweep_choice(tmp_path, 300, 8) is None  # not a sweep cell
     chosen = {"file": "checkpoints/ckpt_4.zip", "timesteps": 4, "success": 0.5, "steps": 30.0, "kept_fraction": 0.2}
     record = {"chosen": chosen, "candidates": [chosen], "pick_episodes": 300, "result": {"timesteps": 8}}
@@ -282,20 +288,19 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
 
 
 def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(tmp_path, monkeypatch):
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("pick", pathlib.Path(__file__).parents[1] / "tools" / "pick.py")
-    pick = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pick)
+    pick = load_script("tools/pick.py")
     shipped_zip = tmp_path / "m.zip"
     assert pick._against_shipped(shipped_zip, {"success": 0.5, "steps": 30.0}, 300) is None  # nothing shipped
     shipped_zip.write_bytes(b"")
     shipped = {"chosen": {"success": 0.9, "steps": 25.0}, "validation_episodes": 300, "validation_seed": VALIDATION_SEED}
     (tmp_path / "m.best.json").write_text(json.dumps(shipped))
-    assert pick._against_shipped(shipped_zip, {"success": 0.92, "steps": 40.0}, 300).startswith("better")
-    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 24.0}, 300).startswith("better")  # ties: steps
-    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 25.0}, 300).startswith("not better")
-    assert pick._against_shipped(shipped_zip, {"success": 0.6, "steps": 20.0}, 300).startswith("not better")
+    assert pick._against_shipped(shipped_zip, {"success": 0.92, "steps": 40.0}, 300)[0] is True
+    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 24.0}, 300)[0] is True  # ties: steps
+    assert pick._against_shipped(shipped_zip, {"success": 0.9, "steps": 25.0}, 300)[0] is False
+    assert pick._against_shipped(shipped_zip, {"success": 0.6, "steps": 20.0}, 300) == (
+        False,
+        "not better on 300 validation episodes: 60.0% / 20.00 steps against the shipped 90.0% / 25.00",
+    )
 
     class Scored:  # the shipped model scored on the episodes asked for, when its record has other ones
         def summary(self):
@@ -303,21 +308,19 @@ def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(
 
     calls = []
     monkeypatch.setattr(pick, "evaluate_saved_model", lambda path, n, seed: calls.append((path, n, seed)) or (Scored(), None))
-    assert pick._against_shipped(shipped_zip, {"success": 0.94, "steps": 20.0}, 100).startswith("not better")
+    assert pick._against_shipped(shipped_zip, {"success": 0.94, "steps": 20.0}, 100)[0] is False
     assert calls == [(shipped_zip, 100, VALIDATION_SEED)]
 
 
 def test_the_prey_choice_takes_the_prey_on_which_no_communication_is_clearly_slower_in_both_teams():
-    import importlib.util
+    from sb3_macd.evaluation import EpisodeResults
 
-    spec = importlib.util.spec_from_file_location("prey_choice", ROOT / "studies" / "prey_choice.py")
-    study = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(study)
+    study = load_script("studies/prey_choice.py")
     rng = np.random.default_rng(0)
 
     def record(steps_mean):
         steps = rng.normal(steps_mean, 2.0, size=300)
-        return {"cell": "c", "success": [1.0] * 300, "steps": steps.tolist(), "reward": (-steps / 100).tolist()}
+        return EpisodeResults("c", np.ones(300, dtype=bool), steps, -steps / 100).to_json()  # as --score stores it
 
     def records(none_slower):  # prey -> teams on which none takes 4 more steps than TRANSFER
         out = {}

@@ -26,7 +26,7 @@ import shutil
 
 from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.runs import RunDir
-from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model
+from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model, recorded_choice, rule_key
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
 
@@ -51,8 +51,9 @@ def main() -> None:
         print(score)
     verdict = _against_shipped(HERE / f"{args.name}.zip", best, args.episodes)
     if verdict is not None:
-        print(verdict)
-        if not verdict.startswith("better") and not args.replace:
+        better, scores = verdict
+        print(scores)
+        if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
@@ -85,25 +86,21 @@ def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict,
     return record["chosen"], record["candidates"]
 
 
-def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> str | None:
-    """How ``new`` compares with the model shipped as ``shipped_zip``, by the checkpoint rule on the same
-    validation episodes: ``"better ..."`` or ``"not better ..."``; None when nothing is shipped under that name.
-    The shipped model's score is its ``.best.json``'s when that was made on these episodes, else it is measured."""
+def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> tuple[bool, str] | None:
+    """Whether ``new`` beats the model shipped as ``shipped_zip`` by the checkpoint rule on the same validation
+    episodes, and the scores as a line; None when nothing is shipped under that name. The shipped model's score
+    is its ``.best.json``'s when that was made on these episodes, else it is measured."""
     if not shipped_zip.is_file():
         return None
-    record = shipped_zip.with_suffix(".best.json")
-    old = json.loads(record.read_text()) if record.is_file() else {}
-    if old.get("validation_episodes") == episodes and old.get("validation_seed") == VALIDATION_SEED:
-        shipped = old["chosen"]
-    else:  # scored on other episodes, or never: score it on these
+    shipped = recorded_choice(shipped_zip.with_suffix(".best.json"), episodes)
+    if shipped is None:  # scored on other episodes, or never: score it on these
         summary = evaluate_saved_model(shipped_zip, episodes, VALIDATION_SEED)[0].summary()
         shipped = {"success": summary["success_mean"] / 100, "steps": summary["steps_mean"]}
-    scores = (
-        f"{new['success']:.1%} / {new['steps']:.2f} steps against the shipped "
-        f"{shipped['success']:.1%} / {shipped['steps']:.2f}"
+    better = rule_key(new) > rule_key(shipped)
+    return better, (
+        f"{'better' if better else 'not better'} on {episodes} validation episodes: {new['success']:.1%} / "
+        f"{new['steps']:.2f} steps against the shipped {shipped['success']:.1%} / {shipped['steps']:.2f}"
     )
-    better = (new["success"], -new["steps"]) > (shipped["success"], -shipped["steps"])
-    return f"{'better' if better else 'not better'} on {episodes} validation episodes: {scores}"
 
 
 def _start(record: dict) -> int:

@@ -262,6 +262,23 @@ def evaluate_saved_model(
     return run_episodes(model, env, env_kwargs, episodes, seed=seed, name=name), model
 
 
+def rule_key(score: dict[str, Any]) -> tuple[float, float]:
+    """The checkpoint rule's order of two scores (``success`` as a fraction, ``steps``): higher success, then
+    fewer steps; the larger key is the better model."""
+    return float(score["success"]), -float(score["steps"])
+
+
+def recorded_choice(best_file: str | os.PathLike, episodes: int, seed: int = VALIDATION_SEED) -> dict[str, Any] | None:
+    """The chosen model's scores that a shipped model's ``<name>.best.json`` (written by ``tools/pick.py``) holds,
+    when they were made on these validation episodes; None when there is no record or it was made on others."""
+    best_file = pathlib.Path(best_file)
+    if not best_file.is_file():
+        return None
+    record = json.loads(best_file.read_text())
+    same = record.get("validation_episodes") == episodes and record.get("validation_seed") == seed
+    return record["chosen"] if same else None
+
+
 def choose_model(
     run_dir: str | os.PathLike, episodes: int = 300, seed: int = VALIDATION_SEED
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -285,4 +302,4 @@ def choose_model(
         )
     if not scores:
         raise ValueError(f"{run_dir} holds no model to choose from")
-    return max(scores, key=lambda r: (r["success"], -r["steps"])), scores
+    return max(scores, key=rule_key), scores
