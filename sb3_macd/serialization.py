@@ -60,6 +60,14 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
     return data
 
 
+def model_design(path: str | os.PathLike | io.BufferedIOBase) -> str:
+    """``"current"`` for a model of the current design (it records its observation layout: every entity within
+    detection range, a value per agent), ``"first"`` for one of the first design (4 slots, one team value; its
+    layout is absent, or None where a later version of the code resumed it)."""
+    policy_kwargs = read_data(path).get("policy_kwargs")
+    return "current" if isinstance(policy_kwargs, dict) and policy_kwargs.get("obs_layout") else "first"
+
+
 def _record_legacy_slots(data: dict[str, Any]) -> None:
     """Models of the first design record no ``obs_layout``: they were trained with that design's few observation
     slots (4 agents and 4 landmarks, ...), which their scenario record then names, so that they still run."""

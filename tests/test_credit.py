@@ -193,7 +193,9 @@ def test_value_norm_tracks_the_targets_and_inverts():
 
 
 @pytest.mark.parametrize("comm", ["cdn", "range"])
-def test_new_models_have_agent_values_and_sb3_sees_the_team_mean(comm):
+def test_new_models_have_agent_values_and_sb3_sees_the_team_mean(comm, tmp_path):
+    from sb3_macd.serialization import model_design
+
     env = make_vec_env("navigation", 4, seed=0, n_agents=3)
     model = MACDPPO("MACDPolicy", env, n_steps=16, batch_size=32, n_epochs=1, policy_kwargs=dict(comm=comm, hidden_dim=16))
     assert model.policy.critic == "agent" and isinstance(model.rollout_buffer, AgentRolloutBuffer)
@@ -208,6 +210,8 @@ def test_new_models_have_agent_values_and_sb3_sees_the_team_mean(comm):
     th.testing.assert_close(team, agents.mean(-1, keepdim=True))
     with pytest.raises(ValueError, match="ratio_mode='agent'"):
         MACDPPO("MACDPolicy", env, ratio_mode="joint")
+    model.save(tmp_path / "model.zip")
+    assert model_design(tmp_path / "model.zip") == "current"
 
 
 def test_first_design_models_still_load_and_run_with_their_slots():
@@ -216,6 +220,9 @@ def test_first_design_models_still_load_and_run_with_their_slots():
     from sb3_macd.training import load_scenario_config
 
     assert load_scenario_config("models/navigation_n6_macd.zip")["env_kwargs"]["k_landmarks"] == 4
+    from sb3_macd.serialization import model_design
+
+    assert model_design("models/navigation_n6_macd.zip") == "first"
 
 
 def test_seeds_have_one_job_each():

@@ -293,14 +293,17 @@ def test_every_shipped_model_evaluates_to_its_recorded_numbers(path):
 
 @pytest.mark.parametrize("scenario", sorted({p.stem.rsplit("_", 1)[0] for p in SHIPPED}))
 def test_the_shipped_models_of_a_scenario_were_trained_with_one_recipe(scenario):
-    """What tools/ship.py refuses, held for what is shipped: configs differ only in the method and its own settings."""
+    """What tools/ship.py refuses, held for what is shipped: configs differ only in the method and its own settings,
+    and the models are of one design."""
     from sb3_macd.fairness import recipe_differences
+    from sb3_macd.serialization import model_design
 
     paths = [p for p in SHIPPED if p.stem.rsplit("_", 1)[0] == scenario]
     configs = {p.stem: yaml.safe_load(p.with_suffix(".yaml").read_text()) for p in paths}
     assert len(configs) >= 2
     first = next(iter(configs))
     assert {name: recipe_differences(configs[first], c) for name, c in configs.items()} == {name: [] for name in configs}
+    assert len({model_design(p) for p in paths}) == 1
 
 
 def test_resume_trains_with_the_configs_hyperparameters(tiny_config, tmp_path):

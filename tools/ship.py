@@ -8,7 +8,9 @@ others' ``.eval.json``, which is what re-evaluating them would write again. The 
 built from the ``.eval.json`` files, with the TRANSFER model as the t-test baseline. ``<name>.yaml`` beside each zip
 is the config ``train.py`` trained it with, and ``<name>.train.json`` its training record (timesteps, wall-clock
 time, evaluation during training). The models of one scenario must share one recipe (``sb3_macd.fairness``):
-their configs may differ only in the method and its own settings; anything else is refused before any work.
+their configs may differ only in the method and its own settings, and they must be of one design (the first
+design's 4 slots or the current design's entity sets: ``sb3_macd.serialization.model_design``); anything else is
+refused before any work. Each scenario's heading names its design.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import yaml
 from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.evaluation import EpisodeResults, results_table
 from sb3_macd.fairness import check_same_recipe
+from sb3_macd.serialization import model_design
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HERE = ROOT / "models"  # the shipped models
@@ -35,7 +38,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--only", nargs="+", metavar="NAME", help="re-evaluate only these models (models/NAME.zip)")
     args = parser.parse_args()
-    zips = sorted(HERE.glob("*.zip"))
+    zips = sorted(HERE.glob("*.zip"), key=_scenario_order)
     unknown = sorted(set(args.only or []) - {p.stem for p in zips})
     if unknown:
         parser.error(f"--only: no models/{unknown[0]}.zip (expected the name of a shipped model)")
@@ -52,6 +55,9 @@ def main() -> None:
                 check_same_recipe(configs)
             except ValueError as error:
                 parser.error(str(error))
+            designs = {p.stem: model_design(p) for p in paths}
+            if len(set(designs.values())) > 1:
+                parser.error(f"{paths[0].stem.rsplit('_', 1)[0]} mixes designs ({designs}): ship the whole group of one design")
     sections = []
     for scenario, paths in groups.items():
         results = [_evaluated(path, args.episodes, args.only is None or path.stem in args.only) for path in paths]
@@ -63,7 +69,8 @@ def main() -> None:
             if record.exists():
                 info = json.loads(record.read_text())
                 times.append(f"`{path.stem}`: {info['timesteps']:,} steps in {info['wall_time_min']:.0f} min")
-        sections.append(f"**{scenario}** (`{' '.join(p.name for p in paths)}`)\n\n{table}\n\nTraining: " + "; ".join(times))
+        design = f"{model_design(paths[0])} design"
+        sections.append(f"**{scenario}**, {design} (`{' '.join(p.name for p in paths)}`)\n\n{table}\n\nTraining: " + "; ".join(times))
     body = (
         f"Measured by `python tools/ship.py` ({args.episodes} episodes per model on evaluation seeds, deterministic; "
         "t-test marks against the TRANSFER model, order success/steps/reward).\n\n" + "\n\n".join(sections)
@@ -75,6 +82,12 @@ def main() -> None:
     print(body)
 
 
+def _scenario_order(path: pathlib.Path) -> tuple:
+    """navigation before predator_prey, then by team size (n6 before n15; 3v1 before 5v2 before 7v2 before 7v4)."""
+    scenario, team, _ = path.stem.rsplit("_", 2)
+    return scenario, tuple(int(n) for n in team.lstrip("n").split("v")), path.stem
+
+
 def _evaluated(path: pathlib.Path, episodes: int, again: bool) -> EpisodeResults:
     """``path``'s results on the evaluation seeds: from its ``.eval.json``, evaluated first if ``again`` (or if
     the stored one has another number of episodes)."""
@@ -83,8 +96,8 @@ def _evaluated(path: pathlib.Path, episodes: int, again: bool) -> EpisodeResults
     if again or stored is None or stored["summary"]["episodes"] != episodes:
         cmd = [
             sys.executable,
-            str(ROOT / "evaluate.py"),
-            str(path),
+            "evaluate.py",
+            str(path.relative_to(ROOT)),  # the record names the model as the repository does, on any machine
             "--episodes",
             str(episodes),
             "--format",
@@ -92,7 +105,7 @@ def _evaluated(path: pathlib.Path, episodes: int, again: bool) -> EpisodeResults
             "--out",
             str(out),
         ]
-        subprocess.run(cmd, check=True, capture_output=True)
+        subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
         stored = json.loads(out.read_text())[0]
     return EpisodeResults.from_json(stored)
 
