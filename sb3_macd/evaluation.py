@@ -21,6 +21,7 @@ import csv
 import io
 import json
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -98,6 +99,7 @@ def run_episodes(
     deterministic: bool = True,
     name: str = "model",
     edges: str = "argmax",
+    callback: Callable[[Any, np.ndarray], None] | None = None,
 ) -> EpisodeResults:
     """Run ``episodes`` episodes of ``model`` (anything with SB3's ``predict``) on seeds ``seed + k``.
 
@@ -105,6 +107,9 @@ def run_episodes(
 
     :param edges: a MACD-RL model acting deterministically keeps its ``"argmax"`` edges (the tables' rule) or
         ``"sample"`` edges as in training (its actions and cognitions stay deterministic)
+    :param callback: called after every step with the VecEnv and a mask of its envs whose counted episode was
+        still running before that step (as SB3's ``evaluate_policy`` calls its ``callback``): to watch episodes
+        (``env.scenario``'s state is the step's, before any env was reset)
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -115,14 +120,21 @@ def run_episodes(
     if cdn is not None:
         cdn.deterministic_edges = edges
     try:
-        return _run_episodes(model, env_name, dict(env_kwargs or {}), episodes, seed, deterministic, name)
+        return _run_episodes(model, env_name, dict(env_kwargs or {}), episodes, seed, deterministic, name, callback)
     finally:
         if cdn is not None:
             cdn.deterministic_edges = previous
 
 
 def _run_episodes(
-    model: Any, env_name: str, env_kwargs: dict[str, Any], episodes: int, seed: int, deterministic: bool, name: str
+    model: Any,
+    env_name: str,
+    env_kwargs: dict[str, Any],
+    episodes: int,
+    seed: int,
+    deterministic: bool,
+    name: str,
+    callback: Callable[[Any, np.ndarray], None] | None = None,
 ) -> EpisodeResults:
     columns: dict[str, list[float]] = {key: [] for key in ("success", "steps", "reward", "messages", "candidates")}
     for start in range(0, episodes, _MAX_BATCH):
@@ -137,6 +149,8 @@ def _run_episodes(
             kept_total += kept * running
             candidates_total += candidates * running
             obs, _, dones, infos = env.step(actions)
+            if callback is not None:
+                callback(env, running)
             for b in np.flatnonzero(dones):
                 finished.setdefault(int(b), infos[b])
         n_agents = obs["obs"].shape[1]

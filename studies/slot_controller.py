@@ -71,11 +71,19 @@ def goals(s, k: int | None, explore: str) -> np.ndarray:
     return target
 
 
-def run(n_agents: int, episodes: int, seed: int, k: int | None, horizon: int, explore: str) -> dict[str, float]:
+def run(n_agents: int, episodes: int, seed: int, k: int | None, horizon: int, explore: str, callback=None) -> dict[str, float]:
     """Success (%), steps and reward (the tables' definitions) over ``episodes`` episodes."""
     s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
     s.reset()
-    return drive(s, lambda scenario: goals(scenario, k, explore), horizon)
+    return drive(s, lambda scenario: goals(scenario, k, explore), horizon, callback)
+
+
+def choose(n_agents: int, episodes: int = 100) -> tuple[int, str]:
+    """The horizon and exploring rule at ``n_agents``, chosen on validation episodes with every entity in range:
+    the highest success, then the fewest steps."""
+    choices = [(h, e) for h in range(1, 5) for e in EXPLORE]
+    scored = {c: run(n_agents, episodes, VALIDATION_SEED, None, *c) for c in choices}
+    return min(choices, key=lambda c: (-scored[c]["success"], scored[c]["steps"]))
 
 
 def main() -> None:
@@ -98,9 +106,7 @@ def main() -> None:
         "|---|---|" + "---|" * len(SLOTS),
     ]
     for n in TEAMS:
-        choices = [(h, e) for h in range(1, 5) for e in EXPLORE]
-        scored = {c: run(n, 100, VALIDATION_SEED, None, *c) for c in choices}
-        horizon, explore = min(choices, key=lambda c: (-scored[c]["success"], scored[c]["steps"]))
+        horizon, explore = choose(n)
         cells = [run(n, args.episodes, EVAL_SEED, k, horizon, explore) for k in SLOTS]
         lines.append(
             f"| {n} | {horizon}, {explore} | " + " | ".join(f"{c['success']:.0f} / {c['steps']:.1f}" for c in cells) + " |"

@@ -372,3 +372,24 @@ def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings
     assert set(searches["macd"][1]) == {"algo_kwargs.learning_rate", "algo_kwargs.target_kept_fraction"}
     assert set(searches["transfer"][1]) == {"algo_kwargs.learning_rate"}
     assert searches["macd"][0].total_timesteps == searches["transfer"][0].total_timesteps == 4096
+
+
+def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the_counts():
+    study = load_script("studies/coverage_time.py")
+
+    class Scenario:  # what the callback reads: the step's covered fraction per env
+        n_agents = 3
+        coverage = np.zeros(2)
+
+    trace, scenario = study.CoverageTrace(), Scenario()
+    episode_0 = [1, 1, 3]  # every landmark covered at step 3: a success, the episode ends
+    episode_1 = [0, 2, 1, 2]  # 4 steps of a 4-step horizon, never all covered
+    for t in range(4):
+        scenario.coverage = np.array([episode_0[min(t, 2)], episode_1[t]]) / 3
+        trace(scenario, np.array([t < 3, True]))
+    record = study.trace_record("c", "scripted", trace.counts(), n_agents=3, max_steps=4, model=None)
+    assert record["success"] == [True, False] and record["steps"] == [3, 4]
+    assert record["first_reach"] == [[1, 3, 3], [2, 2, -1]]  # steps to 1, 2, 3 covered; -1: never
+    # step 4: episode 0 has ended with every landmark covered (1.0), episode 1 covers 2 of 3
+    expected = [(1 / 3 + 0) / 2, (1 / 3 + 2 / 3) / 2, (1 + 1 / 3) / 2, (1 + 2 / 3) / 2]
+    assert record["covered_fraction"] == pytest.approx(expected, abs=1e-5)

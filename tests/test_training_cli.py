@@ -191,6 +191,7 @@ def test_welch_marks_on_constructed_samples():
         (["evaluate.py", "missing.zip"], "no such model file"),
         (["tools/ship.py", "--only", "nope"], "no models/nope.zip"),
         (["tools/pick.py", "runs/missing", "name"], "not a finished run folder"),
+        (["tools/pick.py", "runs/missing", "name", "--archive", "nowhere"], "has no README.md"),
     ],
 )
 def test_bad_arguments_give_one_line_errors(args, message):

@@ -14,7 +14,9 @@ reused when it was made on as many validation episodes and the run has not been 
 A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
 validation success, then fewer steps) on the same validation episodes (its ``<name>.best.json``'s scores when they
 were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1.
-``--replace`` ships anyway (say why in models/README.md).
+``--replace`` ships anyway (say why in models/README.md). ``--archive DIR`` first keeps the replaced model's
+``.eval.json``, ``.train.json`` and ``.best.json`` in ``DIR``, whose ``README.md`` says what those models were:
+``benchmarks/paper/table1.py`` shows each such folder as labelled earlier rows.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from sb3_macd.runs import RunDir
 from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model, recorded_choice, rule_key
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
+ARCHIVED_RECORDS = (".eval.json", ".train.json", ".best.json")  # what --archive keeps of a replaced model
 
 
 def main() -> None:
@@ -38,7 +41,15 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     parser.add_argument("--replace", action="store_true", help="replace a shipped model even if validation prefers it")
+    parser.add_argument(
+        "--archive",
+        type=pathlib.Path,
+        help="keep the replaced model's records (.eval.json, .train.json, .best.json) in this folder, whose README.md "
+        "says what those models were (benchmarks/paper/table1/<chain>/: the tables' labelled earlier rows)",
+    )
     args = parser.parse_args()
+    if args.archive is not None and not (args.archive / "README.md").is_file():
+        parser.error(f"--archive: {args.archive} has no README.md saying what the replaced models were")
     run = RunDir(args.run)
     if not run.training_file.is_file():
         parser.error(f"{args.run} is not a finished run folder (no training.json): pass the folder train.py wrote")
@@ -55,6 +66,10 @@ def main() -> None:
         print(scores)
         if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
+    if args.archive is not None and verdict is not None:
+        for suffix in ARCHIVED_RECORDS:
+            if (HERE / f"{args.name}{suffix}").is_file():
+                shutil.copy(HERE / f"{args.name}{suffix}", args.archive / f"{args.name}{suffix}")
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
     shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")

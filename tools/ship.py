@@ -57,7 +57,8 @@ def main() -> None:
                 parser.error(str(error))
             designs = {p.stem: model_design(p) for p in paths}
             if len(set(designs.values())) > 1:
-                parser.error(f"{paths[0].stem.rsplit('_', 1)[0]} mixes designs ({designs}): ship the whole group of one design")
+                scenario = paths[0].stem.rsplit("_", 1)[0]
+                parser.error(f"{scenario} mixes designs ({designs}): ship the whole group of one design")
     sections = []
     for scenario, paths in groups.items():
         results = [_evaluated(path, args.episodes, args.only is None or path.stem in args.only) for path in paths]
@@ -69,8 +70,8 @@ def main() -> None:
             if record.exists():
                 info = json.loads(record.read_text())
                 times.append(f"`{path.stem}`: {info['timesteps']:,} steps in {info['wall_time_min']:.0f} min")
-        design = f"{model_design(paths[0])} design"
-        sections.append(f"**{scenario}**, {design} (`{' '.join(p.name for p in paths)}`)\n\n{table}\n\nTraining: " + "; ".join(times))
+        heading = f"**{scenario}**, {model_design(paths[0])} design (`{' '.join(p.name for p in paths)}`)"
+        sections.append(f"{heading}\n\n{table}\n\nTraining: " + "; ".join(times))
     body = (
         f"Measured by `python tools/ship.py` ({args.episodes} episodes per model on evaluation seeds, deterministic; "
         "t-test marks against the TRANSFER model, order success/steps/reward).\n\n" + "\n\n".join(sections)

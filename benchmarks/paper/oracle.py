@@ -33,16 +33,20 @@ PAPER = {6: ((100, 14.17), (100, 14.2)), 15: ((99, 15.13), (97, 17.18)), 20: ((9
          29: ((98, 20.06), (96, 25.2))}  # fmt: skip
 
 
-def drive(scenario, goals, horizon: int) -> dict[str, float]:
+def drive(scenario, goals, horizon: int, callback=None) -> dict[str, float]:
     """Run every env of a reset ``scenario`` to its first episode's end, each agent driving to ``goals(scenario)``
     ``(B, N, 2)`` every step: the discrete move whose next velocity (MPE's update) is closest to closing the gap in
-    ``horizon`` steps. Success (%), steps and reward, the tables' definitions."""
+    ``horizon`` steps. Success (%), steps and reward, the tables' definitions. ``callback(scenario, running)``, if
+    given, is called after every step (``running``: the envs whose first episode had not ended before it)."""
     w, n, episodes = scenario.world, scenario.n_agents, scenario.n_envs
     finished: dict[int, dict] = {}
     while len(finished) < episodes:
         wanted = (goals(scenario) - w.pos[:, :n]) / (horizon * w.dt)
         after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (scenario.agent_accel * w.dt)
+        running = np.array([b not in finished for b in range(episodes)])
         result = scenario.step(np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1))
+        if callback is not None:
+            callback(scenario, running)
         for b in np.flatnonzero(result.terminated | result.truncated):
             finished.setdefault(int(b), result.infos[b])
     infos = [finished[b] for b in range(episodes)]
@@ -54,14 +58,19 @@ def drive(scenario, goals, horizon: int) -> dict[str, float]:
     }
 
 
-def run(n_agents: int, episodes: int, seed: int, horizon: int) -> dict[str, float]:
+def run(n_agents: int, episodes: int, seed: int, horizon: int, callback=None) -> dict[str, float]:
     """The full-information controller over ``episodes`` episodes (:func:`drive` to the first step's assignment)."""
     s = make_scenario("navigation", n_envs=episodes, seed=seed, n_agents=n_agents)
     s.reset()
     n = n_agents
     _, cost = s.offsets(None, slice(0, n), slice(n, 2 * n))
     targets = np.stack([linear_sum_assignment(c)[1] for c in cost])  # (B, N): landmark of each agent
-    return drive(s, lambda sc: np.take_along_axis(sc.world.pos[:, n:], targets[..., None], axis=1), horizon)
+    return drive(s, lambda sc: np.take_along_axis(sc.world.pos[:, n:], targets[..., None], axis=1), horizon, callback)
+
+
+def choose_horizon(n_agents: int, episodes: int = 300) -> int:
+    """The horizon (1..5) at ``n_agents`` with the highest success on validation episodes, then the fewest steps."""
+    return min(range(1, 6), key=lambda h: (-(r := run(n_agents, episodes, VALIDATION_SEED, h))["success"], r["steps"]))
 
 
 def main() -> None:
@@ -81,7 +90,7 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|",
     ]
     for n in TEAMS:
-        horizon = min(range(1, 6), key=lambda h: (-(r := run(n, 300, VALIDATION_SEED, h))["success"], r["steps"]))
+        horizon = choose_horizon(n)
         r = run(n, args.episodes, EVAL_SEED, horizon)
         (pm, ps), (tm, ts) = PAPER[n]
         lines.append(

@@ -26,6 +26,7 @@ from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
 from sb3_macd.runs import RunDir  # noqa: E402
+from sb3_macd.serialization import model_design  # noqa: E402
 from sb3_macd.sweeps import newest_checkpoint, paper_tables  # noqa: E402
 from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model  # noqa: E402
 
@@ -46,7 +47,7 @@ def model_for(n: int, method: str, wip: pathlib.Path | None) -> tuple[pathlib.Pa
     if shipped.is_file():
         record = shipped.with_suffix(".train.json")
         minutes = json.loads(record.read_text())["wall_time_min"] if record.is_file() else None
-        return shipped, "shipped", minutes
+        return shipped, f"shipped, {model_design(shipped)} design", minutes
     run = wip / f"nav{n}_{method}_s0" if wip else None
     if run is not None and (path := newest_checkpoint(run)) is not None:
         from sb3_macd.runs import read_run_state
@@ -186,10 +187,14 @@ def main() -> None:
         [
             "## Table I: cooperative navigation (`benchmarks/paper/table1.py`)",
             how,
-            "**Trained at each N** (N=6: the shipped models; N >= 15: `studies/sweeps/table1_shipped.yaml`, a "
-            "chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with `navigation_<method>_finetune.yaml`, the "
-            "same for both methods; 3M, 1.5M and 1M steps at N = 15, 20 and 29, each cell's model chosen by the "
-            "checkpoint rule of `tools/pick.py` on 300 validation episodes; minutes include the N=6 models').",
+            "**Trained at each N**, the shipped models; the model column names each one's design. First design "
+            "(4 slots per kind, one team value): N=6 in three stages (`models/README.md`), N >= 15 "
+            "`studies/sweeps/table1_shipped.yaml`, a chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with "
+            "`navigation_<method>_finetune.yaml`, 3M, 1.5M and 1M steps at N = 15, 20 and 29. Current design (every "
+            "entity in range, a value and a ratio per agent): `studies/sweeps/table1_current.yaml`, from "
+            "`models/wip/current_n6` with the same fine-tune config, 4M steps at N=15. The same config, budget and "
+            "rule for both methods in each; each cell's model chosen by the checkpoint rule on 300 validation "
+            "episodes; minutes include every earlier stage of the chain.",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",

@@ -1,0 +1,201 @@
+"""Where navigation's steps go: landmarks covered against time, learned policies beside scripted controllers.
+
+    python studies/coverage_time.py --score [--team 15] [--episodes 300]   # play the episodes, write the record
+    python studies/coverage_time.py [--no-write | --check]                 # the section and figure, from it
+
+Every controller plays the same validation episodes (seeds 500,000 + k; this reports, it chooses nothing):
+- the full-information controller (``benchmarks/paper/oracle.py``: the optimal assignment at the first step,
+  then straight to the landmark);
+- the decentralised scripted controller with no communication (``studies/slot_controller.py``), seeing every
+  entity in range, and seeing 4 slots per kind as the first design did;
+- the shipped models of that team size (``models/navigation_n<N>_<method>.zip``);
+- the current design's Table I chain: each ended cell's model chosen by the checkpoint rule
+  (``models/wip/table1_current/nav<N>_<method>_s0/chosen_model.zip``).
+
+Per episode and step, how many landmarks are covered (matched distance below 0.1, the success test); an episode
+ends when all are. ``--score`` writes ``studies/records/coverage_time/n<N>.json``: per controller the per-episode
+success and steps, the first step at which ``k`` landmarks were covered (k = 1..N; -1: never) and the mean covered
+fraction per step (an ended success counts as all covered). The section and ``studies/records/coverage_time.png``
+come from that record alone.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
+sys.path.insert(0, str(ROOT / "studies"))
+from results_md import benchmark_parser, machine, publish  # noqa: E402
+
+from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
+
+RECORDS = ROOT / "studies" / "records" / "coverage_time"
+FIGURE = ROOT / "studies" / "records" / "coverage_time.png"
+CHAIN = ROOT / "models" / "wip" / "table1_current"
+METHODS = ("macd", "transfer", "none")
+LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER", "none": "no communication"}
+
+
+class CoverageTrace:
+    """Collects the covered-landmark count of every counted episode, step by step, as ``run_episodes`` or the
+    scripted ``drive`` call it (``callback(env_or_scenario, running)``); batches are numbered as they appear."""
+
+    def __init__(self) -> None:
+        self.batches: dict[int, list[np.ndarray]] = {}  # id of the env -> covered counts per step, (B,) each
+
+    def __call__(self, env, running: np.ndarray) -> None:
+        scenario = getattr(env, "scenario", env)
+        counts = np.rint(scenario.coverage * scenario.n_agents).astype(int)
+        self.batches.setdefault(id(env), []).append(np.where(running, counts, -1))
+
+    def counts(self) -> np.ndarray:
+        """``(E, T)``: covered landmarks after each step of each episode; -1 once it has ended."""
+        return np.concatenate([np.stack(steps, axis=1) for steps in self.batches.values()])
+
+
+def trace_record(name: str, kind: str, counts: np.ndarray, n_agents: int, max_steps: int, model: str | None) -> dict:
+    """One controller's record from its trace: success and steps per episode (an episode ends when every
+    landmark is covered, or at ``max_steps``), first steps to ``k`` covered, mean covered fraction per step."""
+    steps = (counts >= 0).sum(axis=1)
+    success = counts[np.arange(len(steps)), steps - 1] == n_agents
+    reached = counts[:, :, None] >= np.arange(1, n_agents + 1)  # (E, T, N)
+    first_reach = np.where(reached.any(axis=1), reached.argmax(axis=1) + 1, -1)
+    covered = np.ones((len(steps), max_steps))  # after a success every landmark stays covered
+    covered[:, : counts.shape[1]] = np.where(counts >= 0, counts / n_agents, 1.0)
+    return {
+        "name": name,
+        "kind": kind,
+        "model": model,
+        "success": success.tolist(),
+        "steps": steps.tolist(),
+        "first_reach": first_reach.tolist(),
+        "covered_fraction": [round(float(x), 5) for x in covered.mean(axis=0)],
+    }
+
+
+def score(team: int, episodes: int) -> None:
+    """Play ``episodes`` validation episodes with every controller and write the record."""
+    import oracle
+    import slot_controller
+
+    from sb3_macd.evaluation import run_episodes
+    from sb3_macd.training import load_saved_model
+
+    max_steps = 50
+    controllers = []
+    horizon = oracle.choose_horizon(team)
+    trace = CoverageTrace()
+    oracle.run(team, episodes, VALIDATION_SEED, horizon, trace)
+    name = f"full information (horizon {horizon})"
+    controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None))
+    h, explore = slot_controller.choose(team)
+    for k, label in ((None, "every entity in range"), (4, "4 slots per kind")):
+        trace = CoverageTrace()
+        slot_controller.run(team, episodes, VALIDATION_SEED, k, h, explore, trace)
+        name = f"decentralised, no communication, {label} (horizon {h}, {explore})"
+        controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None))
+        print(name, flush=True)
+    models = [(f"shipped first design, {LABEL[m]}", ROOT / "models" / f"navigation_n{team}_{m}.zip") for m in METHODS]
+    models += [(f"current design (chain), {LABEL[m]}", CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip") for m in METHODS]
+    for name, path in models:
+        if not path.is_file():
+            continue
+        model, env_name, env_kwargs = load_saved_model(path)
+        trace = CoverageTrace()
+        result = run_episodes(model, env_name, env_kwargs, episodes, VALIDATION_SEED, name=name, callback=trace)
+        record = trace_record(name, "learned", trace.counts(), team, max_steps, str(path.relative_to(ROOT)))
+        assert record["steps"] == result.steps.tolist() and record["success"] == result.success.tolist()
+        controllers.append(record)
+        print(name, f"{100 * result.success.mean():.1f}% / {result.steps.mean():.2f}", flush=True)
+    RECORDS.mkdir(parents=True, exist_ok=True)
+    out = {"team": team, "episodes": episodes, "seed": VALIDATION_SEED, "machine": machine(), "controllers": controllers}
+    (RECORDS / f"n{team}.json").write_text(json.dumps(out) + "\n")
+
+
+def _median_step(first: np.ndarray) -> str:
+    """The median of first-reach steps, never reached counting as later than any: '>50' when that is the median."""
+    value = np.median(np.where(first < 0, np.inf, first))
+    return ">50" if not np.isfinite(value) else f"{value:.0f}"
+
+
+def section(record: dict) -> list[str]:
+    n, episodes = record["team"], record["episodes"]
+    lines = [
+        f"## Where navigation's steps go at N={n}: landmarks covered against time (`studies/coverage_time.py`)",
+        "",
+        f"{episodes} validation episodes (seeds 500,000 + k, deterministic; reporting only, nothing is chosen here), "
+        f"the same episodes for every controller; {record['machine']}. Covered: matched distance below 0.1 (the "
+        "success test). The scripted controllers are `benchmarks/paper/oracle.py` (full information) and "
+        "`studies/slot_controller.py` (decentralised, no communication, horizon and exploring rule chosen on "
+        "validation episodes). Steps to k covered: the median over episodes of the first step at which k "
+        "landmarks were covered (never: later than any). Endgame: over successful episodes, the median steps from "
+        f"{n - 1} covered to all {n}. Curves: `studies/records/coverage_time.png`.",
+        "",
+        "| controller | success % | steps | covered at step 10 / 20 / 30 (%) "
+        f"| steps to {n // 2} / {round(0.8 * n)} / {n} covered | endgame (steps) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in record["controllers"]:
+        success, steps = np.array(c["success"]), np.array(c["steps"])
+        first = np.array(c["first_reach"])
+        covered = c["covered_fraction"]
+        wins = first[success]
+        endgame = f"{np.median(wins[:, n - 1] - wins[:, n - 2]):.0f}" if len(wins) and n > 1 else "-"
+        reach = " / ".join(_median_step(first[:, k - 1]) for k in (n // 2, round(0.8 * n), n))
+        lines.append(
+            f"| {c['name']} | {100 * success.mean():.1f} | {steps.mean():.2f} | "
+            f"{100 * covered[9]:.0f} / {100 * covered[19]:.0f} / {100 * covered[29]:.0f} | {reach} | {endgame} |"
+        )
+    return lines
+
+
+def figure(record: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for c in record["controllers"]:
+        style = "--" if c["kind"] == "scripted" else "-"
+        t = np.arange(1, len(c["covered_fraction"]) + 1)
+        left.plot(t, 100 * np.array(c["covered_fraction"]), style, label=c["name"])
+        steps, success = np.array(c["steps"]), np.array(c["success"])
+        right.plot(t, [100 * np.mean(success & (steps <= s)) for s in t], style)
+    left.set(xlabel="step", ylabel="landmarks covered (%)", title=f"N={record['team']}: mean covered fraction")
+    right.set(xlabel="step", ylabel="episodes with every landmark covered (%)", title="success by step")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+    fig.legend(loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.2, 1, 1))
+    fig.savefig(FIGURE, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--score", action="store_true", help="play the episodes and write the record first")
+    parser.add_argument("--team", type=int, default=15)
+    parser.add_argument("--episodes", type=int, default=300)
+    args = parser.parse_args()
+    if args.team < 2 or args.episodes < 1:
+        parser.error(f"--team must be >= 2 and --episodes >= 1, got {args.team} and {args.episodes}")
+    if args.score:
+        score(args.team, args.episodes)
+    path = RECORDS / f"n{args.team}.json"
+    if not path.is_file():
+        parser.error(f"no record {path.relative_to(ROOT)}: run with --score first")
+    record = json.loads(path.read_text())
+    if not (args.check or args.no_write):
+        figure(record)
+    publish("coverage_time", section(record), write=not args.no_write, check=args.check)
+
+
+if __name__ == "__main__":
+    main()
