@@ -152,7 +152,24 @@ def section(record: dict) -> list[str]:
             f"| {c['name']} | {100 * success.mean():.1f} | {steps.mean():.2f} | "
             f"{100 * covered[9]:.0f} / {100 * covered[19]:.0f} / {100 * covered[29]:.0f} | {reach} | {endgame} |"
         )
+    reading = [_split(c, n) for c in record["controllers"] if c["kind"] == "learned" or "every entity" in c["name"]]
+    if reading:
+        lines += [
+            "",
+            f"Successful episodes' steps split into the steps until {n - 1} landmarks were first covered and the steps "
+            f"from there to all {n} (means over successful episodes; each failure counts the full 50 steps in the "
+            "table's mean): " + "; ".join(reading) + ".",
+        ]
     return lines
+
+
+def _split(controller: dict, n: int) -> str:
+    success = np.array(controller["success"])
+    wins = np.array(controller["first_reach"])[success]
+    if not len(wins):
+        return f"{controller['name']}: no successful episode"
+    before, last = wins[:, n - 2].mean(), (wins[:, n - 1] - wins[:, n - 2]).mean()
+    return f"{controller['name']}: {before + last:.1f} = {before:.1f} + {last:.1f} ({100 * success.mean():.0f}% successful)"
 
 
 def figure(record: dict) -> None:
