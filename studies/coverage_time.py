@@ -8,8 +8,8 @@ Every controller plays the same validation episodes (seeds 500,000 + k; this rep
   then straight to the landmark);
 - the decentralised scripted controller with no communication (``studies/slot_controller.py``), seeing every
   entity in range, and seeing 4 slots per kind as the first design did;
-- the shipped models of that team size (``models/navigation_n<N>_<method>.zip``);
-- the current design's Table I chain: each ended cell's model chosen by the checkpoint rule
+- the shipped models of that team size (``models/navigation_n<N>_<method>.zip``, labelled with their design);
+- the current design's Table I chain: each ended cell's model chosen by the checkpoint rule that is not shipped
   (``models/wip/table1_current/nav<N>_<method>_s0/chosen_model.zip``).
 
 Per episode and step, how many landmarks are covered (matched distance below 0.1, the success test); an episode
@@ -85,6 +85,7 @@ def score(team: int, episodes: int) -> None:
     import slot_controller
 
     from sb3_macd.evaluation import run_episodes
+    from sb3_macd.serialization import model_design
     from sb3_macd.training import load_saved_model
 
     max_steps = 50
@@ -101,11 +102,14 @@ def score(team: int, episodes: int) -> None:
         name = f"decentralised, no communication, {label} (horizon {h}, {explore})"
         controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None))
         print(name, flush=True)
-    models = [(f"shipped first design, {LABEL[m]}", ROOT / "models" / f"navigation_n{team}_{m}.zip") for m in METHODS]
-    models += [(f"current design (chain), {LABEL[m]}", CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip") for m in METHODS]
+    shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
+    models = [(f"shipped, {model_design(p)} design, {LABEL[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
+    seen = {p.read_bytes() for p in shipped if p.is_file()}
+    for m in METHODS:  # the chain's cells not shipped (yet)
+        path = CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip"
+        if path.is_file() and path.read_bytes() not in seen:
+            models.append((f"current design (chain, not shipped), {LABEL[m]}", path))
     for name, path in models:
-        if not path.is_file():
-            continue
         model, env_name, env_kwargs = load_saved_model(path)
         trace = CoverageTrace()
         result = run_episodes(model, env_name, env_kwargs, episodes, VALIDATION_SEED, name=name, callback=trace)
