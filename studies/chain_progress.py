@@ -25,7 +25,10 @@ from results_md import benchmark_parser, publish  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
-from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E402
+from sb3_macd.serialization import model_design  # noqa: E402
+from sb3_macd.training import evaluate_saved_model, recorded_choice, rule_key  # noqa: E402
+
+ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
@@ -82,22 +85,31 @@ def chosen_lines() -> list[str]:
             continue
         record = json.loads(path.read_text())
         cell, chosen = record["cell"], record["chosen"]
-        shipped = ROOT / "models" / f"{cell['env']}_n{cell['team']}_{cell['method']}.best.json"
-        old = recorded_choice(shipped, record["pick_episodes"])
+        name = f"{cell['env']}_n{cell['team']}_{cell['method']}"
+        shipped = ROOT / "models" / f"{name}.zip"
+        first = ARCHIVE / f"{name}.best.json"  # the first design's record once a current-design model replaced it
+        if not first.is_file() and shipped.is_file() and model_design(shipped) == "first":
+            first = shipped.with_suffix(".best.json")
+        old = recorded_choice(first, record["pick_episodes"])
         before = "-" if old is None else f"{old['success']:.1%} / {old['steps']:.2f}"
+        now = recorded_choice(shipped.with_suffix(".best.json"), record["pick_episodes"])
+        status = (
+            "yes" if now is not None and model_design(shipped) == "current" and rule_key(now) == rule_key(chosen) else "no"
+        )
         rows.append(
             f"| {label} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
-            f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} |"
+            f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} | {status} |"
         )
     if not rows:
         return []
     return [
         "",
-        f"Ended cells: the model the checkpoint rule chose (validation seeds {VALIDATION_SEED:,} + k), and the shipped "
-        "first-design model of the same team and method on the same episodes.",
+        f"Ended cells: the model the checkpoint rule chose (validation seeds {VALIDATION_SEED:,} + k), the first "
+        "design's model of the same team and method on the same episodes (shipped, or kept in "
+        "`benchmarks/paper/table1/first_design/` once replaced), and whether the chosen model is the one shipped now.",
         "",
-        "| cell | validation episodes | chosen | success / steps | kept fraction | shipped first design |",
-        "|---|---|---|---|---|---|",
+        "| cell | validation episodes | chosen | success / steps | kept fraction | first design | shipped |",
+        "|---|---|---|---|---|---|---|",
         *rows,
     ]
 
@@ -154,7 +166,7 @@ def main() -> None:
         "one other training run (the other cell, a probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
-        "rule (second table); nothing is shipped until the chain is.",
+        "rule (second table); a pair of one team size is shipped when validation prefers it to the first design's.",
         "",
         "| cell | steps so far | minutes | last success / steps | best success / steps (at steps) | paper MACD-RL |",
         "|---|---|---|---|---|---|",

@@ -23,7 +23,6 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  target_kept_fraction: 0.4
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 100000
