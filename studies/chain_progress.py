@@ -15,6 +15,7 @@ which decides whether the current design's N=6 models may replace the shipped on
 
 from __future__ import annotations
 
+import filecmp
 import json
 import pathlib
 import sys
@@ -23,10 +24,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, publish  # noqa: E402
 
-from sb3_macd.runs import read_jsonl  # noqa: E402
+from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 from sb3_macd.serialization import model_design  # noqa: E402
-from sb3_macd.training import evaluate_saved_model, recorded_choice, rule_key  # noqa: E402
+from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E402
 
 ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
 
@@ -76,8 +77,9 @@ def cell_folders() -> dict[str, pathlib.Path]:
 
 def chosen_lines() -> list[str]:
     """The ended cells' chosen models (``sweep_cell.json``: the checkpoint rule on validation episodes), beside
-    the shipped first-design model of the same team and method scored by the same rule on the same episodes
-    (``models/<name>.best.json``, written by ``tools/pick.py``)."""
+    the first design's model of the same team and method scored by the same rule on the same episodes (its
+    ``.best.json``, written by ``tools/pick.py``: shipped, or archived once replaced), and whether the shipped zip
+    is the chosen one."""
     rows = []
     for label, folder in cell_folders().items():
         path = folder / "sweep_cell.json"
@@ -92,10 +94,8 @@ def chosen_lines() -> list[str]:
             first = shipped.with_suffix(".best.json")
         old = recorded_choice(first, record["pick_episodes"])
         before = "-" if old is None else f"{old['success']:.1%} / {old['steps']:.2f}"
-        now = recorded_choice(shipped.with_suffix(".best.json"), record["pick_episodes"])
-        status = (
-            "yes" if now is not None and model_design(shipped) == "current" and rule_key(now) == rule_key(chosen) else "no"
-        )
+        chosen_zip = RunDir(folder).chosen_model_file
+        status = "yes" if shipped.is_file() and chosen_zip.is_file() and filecmp.cmp(chosen_zip, shipped, False) else "no"
         rows.append(
             f"| {label} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
             f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} | {status} |"

@@ -21,6 +21,7 @@ come from that record alone.
 
 from __future__ import annotations
 
+import filecmp
 import json
 import pathlib
 import sys
@@ -104,10 +105,9 @@ def score(team: int, episodes: int) -> None:
         print(name, flush=True)
     shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
     models = [(f"shipped, {model_design(p)} design, {LABEL[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
-    seen = {p.read_bytes() for p in shipped if p.is_file()}
     for m in METHODS:  # the chain's cells not shipped (yet)
         path = CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip"
-        if path.is_file() and path.read_bytes() not in seen:
+        if path.is_file() and not any(p.is_file() and filecmp.cmp(path, p, shallow=False) for p in shipped):
             models.append((f"current design (chain, not shipped), {LABEL[m]}", path))
     for name, path in models:
         model, env_name, env_kwargs = load_saved_model(path)

@@ -43,7 +43,7 @@ def drive(scenario, goals, horizon: int, callback=None) -> dict[str, float]:
     while len(finished) < episodes:
         wanted = (goals(scenario) - w.pos[:, :n]) / (horizon * w.dt)
         after = w.vel[:, :n, None] * (1.0 - w.damping) + ACTION_DIRECTIONS[None, None] * (scenario.agent_accel * w.dt)
-        running = np.array([b not in finished for b in range(episodes)])
+        running = None if callback is None else np.array([b not in finished for b in range(episodes)])
         result = scenario.step(np.linalg.norm(after - wanted[:, :, None], axis=-1).argmin(axis=-1))
         if callback is not None:
             callback(scenario, running)
