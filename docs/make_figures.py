@@ -2,8 +2,8 @@
 
     python docs/make_figures.py          # writes docs/episode_frame.png and docs/attention.png
 
-The shipped navigation N=6 MACD-RL model runs at N=15 (its weights do not depend on N), on evaluation seed
-1,000,000, acting deterministically: kept edges bold orange, dropped in-range edges dashed grey.
+The shipped navigation N=15 MACD-RL model (the current design) at its own team size, on evaluation seed 1,000,000,
+acting deterministically: kept edges bold orange, dropped in-range edges dashed grey.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.visualize import attention_plot, record_episode
 
 HERE = pathlib.Path(__file__).resolve().parent
-MODEL = HERE.parent / "models" / "navigation_n6_macd.zip"
+MODEL = HERE.parent / "models" / "navigation_n15_macd.zip"
 ENV_KWARGS = {"n_agents": 15}
 
 

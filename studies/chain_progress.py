@@ -31,6 +31,14 @@ from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E40
 
 ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
 
+
+
+def first_design_model(name: str) -> pathlib.Path:
+    """The first design's model ``name``: archived once a current-design model replaced it, else the shipped one."""
+    archived = ARCHIVE / f"{name}.zip"
+    return archived if archived.is_file() else ROOT / "models" / f"{name}.zip"
+
+
 WIP = ROOT / "models" / "wip" / "table1_current"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
@@ -40,7 +48,7 @@ START_MODELS = {
     "current design, chain start": [
         WIP.parent / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")
     ],
-    "first design, shipped": [ROOT / "models" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer")],
+    "first design": [first_design_model(f"navigation_n6_{m}") for m in ("macd", "transfer")],
 }
 START_EPISODES = 300
 #: paper Table I, MACD-RL: success and steps per team size
@@ -89,10 +97,9 @@ def chosen_lines() -> list[str]:
         cell, chosen = record["cell"], record["chosen"]
         name = f"{cell['env']}_n{cell['team']}_{cell['method']}"
         shipped = ROOT / "models" / f"{name}.zip"
-        first = ARCHIVE / f"{name}.best.json"  # the first design's record once a current-design model replaced it
-        if not first.is_file() and shipped.is_file() and model_design(shipped) == "first":
-            first = shipped.with_suffix(".best.json")
-        old = recorded_choice(first, record["pick_episodes"])
+        first = first_design_model(name)
+        is_first = first.is_file() and model_design(first) == "first"
+        old = recorded_choice(first.with_suffix(".best.json"), record["pick_episodes"]) if is_first else None
         before = "-" if old is None else f"{old['success']:.1%} / {old['steps']:.2f}"
         chosen_zip = RunDir(folder).chosen_model_file
         status = "yes" if shipped.is_file() and chosen_zip.is_file() and filecmp.cmp(chosen_zip, shipped, False) else "no"

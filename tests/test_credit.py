@@ -1,5 +1,7 @@
 """The current design: every entity in range as a set, and per-agent credit (values, GAE, ratios, ValueNorm)."""
 
+import pathlib
+
 import numpy as np
 import pytest
 import torch as th
@@ -214,15 +216,21 @@ def test_new_models_have_agent_values_and_sb3_sees_the_team_mean(comm, tmp_path)
     assert model_design(tmp_path / "model.zip") == "current"
 
 
+#: a first-design model kept beside its replaced chain's rows (tools/pick.py --archive)
+FIRST_DESIGN = pathlib.Path(__file__).resolve().parents[1] / "benchmarks/paper/table1/first_design/navigation_n15_macd.zip"
+
+
 def test_first_design_models_still_load_and_run_with_their_slots():
-    model = MACDPPO.load("models/navigation_n6_macd.zip")
-    assert model.policy.critic == "team" and model.observation_space["obs"].shape == (6, 36)
+    from sb3_macd.serialization import model_design
     from sb3_macd.training import load_scenario_config
 
-    assert load_scenario_config("models/navigation_n6_macd.zip")["env_kwargs"]["k_landmarks"] == 4
-    from sb3_macd.serialization import model_design
-
-    assert model_design("models/navigation_n6_macd.zip") == "first"
+    model = MACDPPO.load(FIRST_DESIGN)
+    assert model.policy.critic == "team" and model.observation_space["obs"].shape == (15, 36)
+    assert load_scenario_config(FIRST_DESIGN)["env_kwargs"]["k_landmarks"] == 4
+    assert model_design(FIRST_DESIGN) == "first"
+    env = make_vec_env("navigation", 2, **load_scenario_config(FIRST_DESIGN)["env_kwargs"])
+    actions, _ = model.predict(env.reset(), deterministic=True)
+    assert actions.shape == (2, 15)
 
 
 def test_seeds_have_one_job_each():

@@ -14,9 +14,10 @@ reused when it was made on as many validation episodes and the run has not been 
 A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
 validation success, then fewer steps) on the same validation episodes (its ``<name>.best.json``'s scores when they
 were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1.
-``--replace`` ships anyway (say why in models/README.md). ``--archive DIR`` first keeps the replaced model's
-``.eval.json``, ``.train.json`` and ``.best.json`` in ``DIR``, whose ``README.md`` says what those models were:
-``benchmarks/paper/table1.py`` shows each such folder as labelled earlier rows.
+``--replace`` ships anyway (say why in models/README.md). ``--archive DIR`` first moves the replaced model's files
+(``<name>.*``: the zip, its config and records, any earlier stage's records) to ``DIR``, whose ``README.md`` says
+what those models were: ``benchmarks/paper/table1.py`` shows each such folder as labelled earlier rows, and the
+archived zips still load and evaluate.
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ from sb3_macd.runs import RunDir
 from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model, recorded_choice, rule_key
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
-ARCHIVED_RECORDS = (".eval.json", ".train.json", ".best.json")  # what --archive keeps of a replaced model
 
 
 def main() -> None:
@@ -44,8 +44,8 @@ def main() -> None:
     parser.add_argument(
         "--archive",
         type=pathlib.Path,
-        help="keep the replaced model's records (.eval.json, .train.json, .best.json) in this folder, whose README.md "
-        "says what those models were (benchmarks/paper/table1/<chain>/: the tables' labelled earlier rows)",
+        help="move the replaced model's files (<name>.*: zip, config, records) to this folder, whose README.md says "
+        "what those models were (benchmarks/paper/table1/<chain>/: the tables' labelled earlier rows)",
     )
     args = parser.parse_args()
     if args.archive is not None and not (args.archive / "README.md").is_file():
@@ -67,9 +67,8 @@ def main() -> None:
         if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
     if args.archive is not None and verdict is not None:
-        for suffix in ARCHIVED_RECORDS:
-            if (HERE / f"{args.name}{suffix}").is_file():
-                shutil.copy(HERE / f"{args.name}{suffix}", args.archive / f"{args.name}{suffix}")
+        for path in HERE.glob(f"{args.name}.*"):  # navigation_n6_macd.zip, .yaml, .stage1.yaml, .eval.json, ...
+            shutil.move(path, args.archive / path.name)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
     shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")

@@ -97,7 +97,7 @@ def archived_chains() -> list[str]:
     sections = []
     for folder in sorted(p for p in ARCHIVED.glob("*") if (p / "README.md").is_file()):
         entries, minutes = [], {}
-        for n in TEAMS[1:]:
+        for n in TEAMS:
             records = [folder / f"navigation_n{n}_{m}" for m in METHODS]
             if not all(r.with_suffix(".eval.json").is_file() for r in records):
                 continue
@@ -168,6 +168,10 @@ def main() -> None:
             n6 = ROOT / "models" / f"navigation_n6_{method}.zip"
             result = evaluate(n6, n, args.episodes, method)
             zero_shot.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
+        silent = ROOT / "models" / f"navigation_n{n}_none.zip"  # no communication, where it is shipped (N=6, 15)
+        if silent.is_file():
+            result = evaluate(silent, n, args.episodes, "none")
+            trained.append({"env": "navigation", "team": str(n), "method": "none", "seed": 0, "result": result})
         paper = f" {pm} / {ps} | {tm} / {ts} | {oracle['success']:.0f} / {oracle['steps']:.2f} |"
         extra_trained[n] = paper + f" {' / '.join(what)} | {' / '.join(minutes)} |"
         extra_zero[n] = paper
@@ -194,7 +198,9 @@ def main() -> None:
             "entity in range, a value and a ratio per agent): `studies/sweeps/table1_current.yaml`, from "
             "`models/wip/current_n6` with the same fine-tune config, 4M steps at N=15. The same config, budget and "
             "rule for both methods in each; each cell's model chosen by the checkpoint rule on 300 validation "
-            "episodes; minutes include every earlier stage of the chain.",
+            "episodes; minutes include every earlier stage of the chain. No communication (`none`: the same "
+            "network, self-loops only, the same config, budget and rule) where it is shipped, marked against "
+            "TRANSFER and marking the others against it; its model and minutes are not in the last two columns.",
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",
