@@ -32,7 +32,6 @@ from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E40
 ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
 
 
-
 def first_design_model(name: str) -> pathlib.Path:
     """The first design's model ``name``: archived once a current-design model replaced it, else the shipped one."""
     archived = ARCHIVE / f"{name}.zip"

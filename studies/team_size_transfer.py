@@ -3,8 +3,9 @@
     python studies/team_size_transfer.py [--episodes 100]
 
 Both designs' N=6 pairs: the shipped one (``models/``) and, once a current-design pair replaced it, the first
-design's (kept in ``benchmarks/paper/table1/first_design/`` by ``tools/pick.py --archive``). Evaluation protocol of ``evaluate.py`` (deterministic, seeds 1,000,000 + k); MACD-RL against TRANSFER with
-Welch's t-test per N (marks in the order success/steps/reward). Writes benchmarks/RESULTS.md.
+design's (kept in ``benchmarks/paper/table1/first_design/`` by ``tools/pick.py --archive``). Evaluation protocol
+of ``evaluate.py`` (deterministic, seeds 1,000,000 + k); MACD-RL against TRANSFER with Welch's t-test per N (marks
+in the order success/steps/reward). Writes benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations

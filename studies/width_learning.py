@@ -4,8 +4,9 @@
     cp runs/nav_macd_h32/evaluations.jsonl studies/records/width/navigation_macd_h32.evaluations.jsonl
     python studies/width_learning.py        # writes the "width_learning" section of benchmarks/RESULTS.md
 
-Width 64 is the shipped model's first stage (``models/navigation_n6_macd.stage1.evaluations.jsonl``); width 32 is
-the same config with ``hidden_dim: 32``. Both curves are the in-training evaluations (50 episodes on the
+Width 64 is the first design's N=6 model's first stage
+(``benchmarks/paper/table1/first_design/navigation_n6_macd.stage1.evaluations.jsonl``); width 32 is the same config
+with ``hidden_dim: 32``. Both curves are the in-training evaluations (50 episodes on the
 validation seeds, deterministic), compared at equal environment steps.
 """
 
@@ -23,7 +24,7 @@ from sb3_macd.runs import read_jsonl  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CURVES = {
-    64: ROOT / "models" / "navigation_n6_macd.stage1.evaluations.jsonl",
+    64: ROOT / "benchmarks" / "paper" / "table1" / "first_design" / "navigation_n6_macd.stage1.evaluations.jsonl",
     32: ROOT / "studies" / "records" / "width" / "navigation_macd_h32.evaluations.jsonl",
 }
 

@@ -192,11 +192,12 @@ def main() -> None:
             "## Table I: cooperative navigation (`benchmarks/paper/table1.py`)",
             how,
             "**Trained at each N**, the shipped models; the model column names each one's design. First design "
-            "(4 slots per kind, one team value): N=6 in three stages (`models/README.md`), N >= 15 "
-            "`studies/sweeps/table1_shipped.yaml`, a chain N=6 -> 15 -> 20 -> 29 from the shipped N=6 models with "
+            "(4 slots per kind, one team value): `studies/sweeps/table1_shipped.yaml`, a chain N=6 -> 15 -> 20 -> 29 "
+            "from the first design's N=6 models (three stages, `models/README.md`) with "
             "`navigation_<method>_finetune.yaml`, 3M, 1.5M and 1M steps at N = 15, 20 and 29. Current design (every "
             "entity in range, a value and a ratio per agent): `studies/sweeps/table1_current.yaml`, from "
-            "`models/wip/current_n6` with the same fine-tune config, 4M steps at N=15. The same config, budget and "
+            "`models/wip/current_n6` with the same fine-tune config, 1M steps at N=6 and 4M at N=15. The same config, "
+            "budget and "
             "rule for both methods in each; each cell's model chosen by the checkpoint rule on 300 validation "
             "episodes; minutes include every earlier stage of the chain. No communication (`none`: the same "
             "network, self-loops only, the same config, budget and rule) where it is shipped, marked against "
@@ -204,7 +205,7 @@ def main() -> None:
             table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
             if trained
             else "(no model yet)",
-            "**The shipped N=6 models zero-shot at each N.**",
+            "**The shipped N=6 models zero-shot at each N** (the first design's: `studies/team_size_transfer.py`).",
             table(zero_shot, extra_zero, paper_cols),
             *archived_chains(),
             "**That chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 "
