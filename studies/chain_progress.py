@@ -1,12 +1,13 @@
-"""Where the current design's Table I chain stands: its cells' validation curves, from their committed records.
+"""Where the current design's Table I and Table II chains stand: their cells' validation curves, from their records.
 
     python studies/chain_progress.py [--no-write | --check]
-    python studies/chain_progress.py --score-start     # (re)score the N=6 start against the shipped N=6 models
+    python studies/chain_progress.py --score-start     # (re)score the N=6 start against the first design's N=6 models
 
-Reads ``models/wip/table1_current/<cell>/evaluations.jsonl`` (50 validation episodes every 100k steps, written by
-``train.py --sweep studies/sweeps/table1_current.yaml``; models/wip/README.md) and writes the "table1_current"
-section of benchmarks/RESULTS.md and ``studies/records/table1_current.png`` (validation success against env-steps and
-against minutes). A chain cut by the end of a session is a curve, not a result: no model is chosen until a cell ends.
+Reads ``models/wip/<sweep>/<cell>/evaluations.jsonl`` (50 validation episodes at every evaluation, written by
+``train.py --sweep studies/sweeps/<sweep>.yaml``; models/wip/README.md) for ``table1_current`` and
+``table2_current`` and writes a section of benchmarks/RESULTS.md and ``studies/records/<sweep>.png`` (validation
+success and steps against env-steps and against minutes) for each. A chain cut by the end of a session is a curve,
+not a result: no model is chosen until a cell ends.
 
 The chain's N=6 start (``models/wip/current_n6``) is scored beside the shipped first-design N=6 models on the same
 300 validation episodes (``--score-start`` writes ``studies/records/table1_current_start.json``; the section reads it),
@@ -39,9 +40,9 @@ def first_design_model(name: str) -> pathlib.Path:
 
 
 WIP = ROOT / "models" / "wip" / "table1_current"
+WIP_TABLE2 = ROOT / "models" / "wip" / "table2_current"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
-PLOT = ROOT / "studies" / "records" / "table1_current.png"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
     "current design, chain start": [
@@ -50,11 +51,13 @@ START_MODELS = {
     "first design": [first_design_model(f"navigation_n6_{m}") for m in ("macd", "transfer")],
 }
 START_EPISODES = 300
-#: paper Table I, MACD-RL: success and steps per team size
-PAPER = {"nav6": "100% / 14.17", "nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06"}
+#: the papers' MACD-RL rows per cell name: Table I success / steps, Table II steps (every prey captured)
+PAPER = {"nav6": "100% / 14.17", "nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06",
+         "pp3v1": "20.2", "pp5v2": "31.12", "pp7v2": "35.26", "pp7v4": "40.11"}  # fmt: skip
 
 
-def plot(curves: dict[str, list[dict]]) -> None:
+def plot(curves: dict[str, list[dict]], path: pathlib.Path, title: str, metric: str = "success") -> None:
+    """Each cell's validation ``metric`` against env-steps (left) and minutes (right)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,16 +65,31 @@ def plot(curves: dict[str, list[dict]]) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
     for cell, evals in curves.items():
-        line = axes[0].plot([e["timesteps"] for e in evals], [e["success"] for e in evals], marker=".", label=cell)[0]
-        axes[1].plot([e["wall_time_min"] for e in evals], [e["success"] for e in evals], marker=".", color=line.get_color())
+        line = axes[0].plot([e["timesteps"] for e in evals], [e[metric] for e in evals], marker=".", label=cell)[0]
+        axes[1].plot([e["wall_time_min"] for e in evals], [e[metric] for e in evals], marker=".", color=line.get_color())
     axes[0].set_xlabel("env-steps at this team size")
     axes[1].set_xlabel("minutes (wall-clock, one thread, beside one other training run)")
-    axes[0].set_ylabel("validation success")
-    axes[0].legend(fontsize=8)
-    fig.suptitle("table1_current: the current design's chain, N=15 warm-started from N=6", fontsize=9)
+    axes[0].set_ylabel(f"validation {metric}")
+    axes[0].legend(fontsize=7, ncol=2)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(PLOT, dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def progress_lines(curves: dict[str, list[dict]]) -> list[str]:
+    """One row per cell: how far it ran, its last and best validation evaluation, and the paper's MACD-RL row."""
+    lines = [
+        "| cell | steps so far | minutes | last success / steps | best success / steps (at steps) | paper MACD-RL |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cell, evals in curves.items():
+        last, best = evals[-1], max(evals, key=lambda e: (e["success"], -e["steps"]))
+        lines.append(
+            f"| {cell} | {last['timesteps']:,} | {last['wall_time_min']:.0f} | {last['success']:.0%} / {last['steps']:.1f} "
+            f"| {best['success']:.0%} / {best['steps']:.1f} ({best['timesteps']:,}) | {PAPER.get(cell.split('_')[0], '-')} |"
+        )
+    return lines
 
 
 def cell_folders() -> dict[str, pathlib.Path]:
@@ -82,13 +100,13 @@ def cell_folders() -> dict[str, pathlib.Path]:
     return folders
 
 
-def chosen_lines() -> list[str]:
+def chosen_lines(folders: dict[str, pathlib.Path]) -> list[str]:
     """The ended cells' chosen models (``sweep_cell.json``: the checkpoint rule on validation episodes), beside
     the first design's model of the same team and method scored by the same rule on the same episodes (its
     ``.best.json``, written by ``tools/pick.py``: shipped, or archived once replaced), and whether the shipped zip
     is the chosen one."""
     rows = []
-    for label, folder in cell_folders().items():
+    for label, folder in folders.items():
         path = folder / "sweep_cell.json"
         if not path.is_file():
             continue
@@ -154,13 +172,9 @@ def start_lines() -> list[str]:
     return lines
 
 
-def main() -> None:
-    parser = benchmark_parser(__doc__)
-    parser.add_argument("--score-start", action="store_true", help="(re)score the N=6 start, then write the section")
-    args = parser.parse_args()
-    if args.score_start:
-        score_start()
-    curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in cell_folders().items()}
+def table1_lines(write_plot: bool) -> list[str]:
+    folders = cell_folders()
+    curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
         "",
@@ -174,20 +188,64 @@ def main() -> None:
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
         "rule (second table); a pair of one team size is shipped when validation prefers it to the first design's.",
         "",
-        "| cell | steps so far | minutes | last success / steps | best success / steps (at steps) | paper MACD-RL |",
-        "|---|---|---|---|---|---|",
+        *progress_lines(curves),
+        *chosen_lines(folders),
+        *start_lines(),
     ]
-    for cell, evals in curves.items():
-        last, best = evals[-1], max(evals, key=lambda e: (e["success"], -e["steps"]))
-        lines.append(
-            f"| {cell} | {last['timesteps']:,} | {last['wall_time_min']:.0f} | {last['success']:.0%} / {last['steps']:.1f} "
-            f"| {best['success']:.0%} / {best['steps']:.1f} ({best['timesteps']:,}) | {PAPER.get(cell.split('_')[0], '-')} |"
-        )
-    lines += chosen_lines()
-    lines += start_lines()
-    if not args.check and not args.no_write:
-        plot(curves)
-    publish("table1_current", lines, write=not args.no_write, check=args.check)
+    if write_plot:
+        title = "table1_current: the current design's chain, warm-started from N=6"
+        plot(curves, ROOT / "studies" / "records" / "table1_current.png", title)
+    return lines
+
+
+def table2_lines(write_plot: bool) -> list[str]:
+    folders = {path.name: path for path in sorted(WIP_TABLE2.glob("*")) if (path / "evaluations.jsonl").is_file()}
+    curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
+    ended = [json.loads((f / "sweep_cell.json").read_text()) for f in folders.values() if (f / "sweep_cell.json").is_file()]
+    lines = [
+        "## The current design's Table II chains, as far as they ran (`studies/chain_progress.py`)",
+        "",
+        "`studies/sweeps/table2_current.yaml`: predator-prey against the evading prey (chosen on validation "
+        'episodes, "prey_choice"), MACD-RL, TRANSFER and no communication, three training seeds each, one chain '
+        "per method and seed (3v1 from scratch, then each team from the one before), `predator_prey_<method>.yaml` "
+        "and 600k steps a cell for every method, one thread, beside one other training run. 50 validation episodes "
+        "every 100k steps; the records are the committed `models/wip/table2_current/<cell>/evaluations.jsonl`; "
+        "curves (steps to capture): `studies/records/table2_current.png`. The tables come when a team's cells have "
+        "all ended (`python evaluate.py --sweep runs/sweeps/table2_current`).",
+        "",
+        *progress_lines(curves),
+    ]
+    if ended:
+        lines += [
+            "",
+            f"Ended cells: the model the checkpoint rule chose on {ended[0]['pick_episodes']} validation episodes "
+            f"(seeds {VALIDATION_SEED:,} + k).",
+            "",
+            "| cell | chosen | success / steps | kept fraction |",
+            "|---|---|---|---|",
+        ]
+        for record in ended:
+            cell, chosen = record["cell"], record["chosen"]
+            lines.append(
+                f"| {cell['name']}_{cell['method']}_s{cell['seed']} | {chosen['file']} ({chosen['timesteps']:,} steps) "
+                f"| {chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} |"
+            )
+    if write_plot and curves:
+        title = "table2_current: predator-prey against the evading prey, one chain per method and seed"
+        plot(curves, ROOT / "studies" / "records" / "table2_current.png", title, metric="steps")
+    return lines
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--score-start", action="store_true", help="(re)score the N=6 start, then write the section")
+    args = parser.parse_args()
+    if args.score_start:
+        score_start()
+    write_plot = not args.check and not args.no_write
+    publish("table1_current", table1_lines(write_plot), write=not args.no_write, check=args.check)
+    if WIP_TABLE2.is_dir():
+        publish("table2_current", table2_lines(write_plot), write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":
