@@ -201,6 +201,21 @@ def test_bad_arguments_give_one_line_errors(args, message):
     assert len(lines) == 1 and message in lines[0], result.stderr
 
 
+def test_pick_archive_moves_every_file_of_the_replaced_model_and_nothing_else(tmp_path):
+    sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/pick.py
+    import pick
+
+    models, dest = tmp_path / "models", tmp_path / "archive"
+    models.mkdir(), dest.mkdir()
+    names = ["nav_macd.zip", "nav_macd.yaml", "nav_macd.stage1.yaml", "nav_macd.eval.json", "nav_macd_x.zip", "nav_macdx.zip"]
+    for name in names:
+        (models / name).write_text(name)
+    assert pick.archive(models, "nav_macd", dest) == sorted(names[:4])
+    assert sorted(p.name for p in dest.iterdir()) == sorted(names[:4])
+    assert sorted(p.name for p in models.iterdir()) == ["nav_macd_x.zip", "nav_macdx.zip"]
+    assert (dest / "nav_macd.stage1.yaml").read_text() == "nav_macd.stage1.yaml"
+
+
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
     assert train_tiny(tiny_config, tmp_path / "run") == 0
     result = subprocess.run(

@@ -67,8 +67,7 @@ def main() -> None:
         if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
     if args.archive is not None and verdict is not None:
-        for path in HERE.glob(f"{args.name}.*"):  # navigation_n6_macd.zip, .yaml, .stage1.yaml, .eval.json, ...
-            shutil.move(path, args.archive / path.name)
+        archive(HERE, args.name, args.archive)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
     shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")
@@ -87,6 +86,15 @@ def main() -> None:
             "rule": "highest validation success, then fewest steps"}  # fmt: skip
     (HERE / f"{args.name}.best.json").write_text(json.dumps(note, indent=1))
     print(f"shipped {args.run / best['file']} as models/{args.name}.zip")
+
+
+def archive(models: pathlib.Path, name: str, dest: pathlib.Path) -> list[str]:
+    """Move every file of the model ``name`` (``<name>.zip``, ``.yaml``, ``.stage1.yaml``, ``.eval.json``, ...) from
+    ``models`` to ``dest``; other models' files stay. Returns the moved names."""
+    moved = sorted(path.name for path in models.glob(f"{name}.*"))
+    for file_name in moved:
+        shutil.move(models / file_name, dest / file_name)
+    return moved
 
 
 def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict, list[dict]] | None:
