@@ -139,7 +139,7 @@ def chosen_lines(folders: dict[str, pathlib.Path]) -> list[str]:
 
 
 def score_start() -> None:
-    """Score the chain's N=6 start and the shipped N=6 models on the same validation episodes; write START."""
+    """Score the chain's N=6 start and the first design's N=6 models on the same validation episodes; write START."""
     rows = []
     for design, paths in START_MODELS.items():
         for path in paths:
@@ -151,13 +151,13 @@ def score_start() -> None:
 
 
 def start_lines() -> list[str]:
-    """The N=6 start beside the shipped N=6 models, from START."""
+    """The N=6 start beside the first design's N=6 models, from START."""
     if not START.is_file():
         return []
     record = json.loads(START.read_text())
     lines = [
         "",
-        f"The chain's N=6 start beside the shipped N=6 models, {record['episodes']} validation episodes (seeds "
+        f"The chain's N=6 start beside the first design's N=6 models, {record['episodes']} validation episodes (seeds "
         f"{record['seed']:,} + k, deterministic; `--score-start`, `studies/records/{START.name}`). A model of the current "
         "design replaces a shipped one only when validation says it is better.",
         "",

@@ -423,7 +423,7 @@ def why_lines(records: dict[tuple[str, str], dict]) -> list[str]:
     nav15 = {k[1]: r for k, r in records.items() if k[0] == "nav15"}
     lines = [
         "**Why the first filter kept every edge.** Today's recipe from scratch (`scratch / legacy`, navigation",
-        f"curriculum stage N=3, {scratch['timesteps']:,} steps) and the shipped N=6 model fine-tuned further",
+        f"curriculum stage N=3, {scratch['timesteps']:,} steps) and the first design's shipped N=6 model fine-tuned further",
         "(`nav6 / legacy`) show the four causes:",
         "",
         "1. *Nothing asks for fewer edges.* PPO's loss has no communication term, and a kept edge only adds input",

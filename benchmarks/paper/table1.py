@@ -209,7 +209,7 @@ def main() -> None:
             table(zero_shot, extra_zero, paper_cols),
             *archived_chains(),
             "**That chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 "
-            "minutes, stage 2 3.5M steps; not shipped: worse than the shipped N=6 models on validation).",
+            "minutes, stage 2 3.5M steps; not shipped: worse than the first design's N=6 models on validation).",
             table(start, extra_start, " minutes MACD-RL / TRANSFER |") if start else "(not trained)",
         ]
         + (
