@@ -2,7 +2,7 @@
 
     python docs/make_figures.py          # writes docs/episode_frame.png and docs/attention.png
 
-The shipped navigation N=15 MACD-RL model (the current design) at its own team size, on evaluation seed 1,000,000,
+The shipped navigation N=6 MACD-RL model (the current design) at its own team size, on evaluation seed 1,000,000,
 acting deterministically: kept edges bold orange, dropped in-range edges dashed grey.
 """
 
@@ -18,8 +18,8 @@ from sb3_macd.evaluation import EVAL_SEED
 from sb3_macd.visualize import attention_plot, record_episode
 
 HERE = pathlib.Path(__file__).resolve().parent
-MODEL = HERE.parent / "models" / "navigation_n15_macd.zip"
-ENV_KWARGS = {"n_agents": 15}
+MODEL = HERE.parent / "models" / "navigation_n6_macd.zip"
+ENV_KWARGS = {"n_agents": 6}
 
 
 def main() -> None:
