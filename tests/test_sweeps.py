@@ -89,6 +89,8 @@ def test_the_spec_expands_to_cells_in_dependency_order(tmp_path):
         assert cell.run_dir == tmp_path / cell.id
         if cell.depends_on:
             assert ids.index(cell.depends_on) < ids.index(cell.id)
+    first = [(c.method, c.seed) for c in cells if c.name == cells[0].name][: len(spec["methods"])]
+    assert first == [(m, 0) for m in spec["methods"]]  # every method's seed 0 before any seed 1: a cut is fair
     nav4 = next(c for c in cells if c.id == "nav4_transfer_s1")
     assert nav4.depends_on == "nav3_transfer_s1" and nav4.config.env_kwargs["n_agents"] == 4
     assert nav4.config.method == "transfer" and nav4.config.seed == 1 and nav4.table

@@ -216,13 +216,14 @@ def _trials(
     path: pathlib.Path,
     root: pathlib.Path,
 ) -> list[Cell]:
-    """The trials of one cell: one per method and seed, with resolved and checked configs."""
+    """The trials of one cell: one per method and seed, with resolved and checked configs, seed by seed (every
+    method's seed 0 first), so that a sweep cut short has given every method as many of the cell's trials."""
     c = by_name[cell_name]
     cell_methods, cell_seeds = _methods_and_seeds(c, c["_where"], methods, seeds)
     source = c.get("init_from")
     trials = []
-    for method in cell_methods:
-        for seed in cell_seeds:
+    for seed in cell_seeds:
+        for method in cell_methods:
             config = resolve_cell_config(c, method, seed, path.parent, c["_where"])
             try:
                 make_scenario(config.env, n_envs=1, **config.env_kwargs)
