@@ -41,6 +41,8 @@ def first_design_model(name: str) -> pathlib.Path:
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 WIP_TABLE2 = ROOT / "models" / "wip" / "table2_current"
+#: Table II's first MACD-RL cell, run without a communication budget before the config held the kept fraction at 0.5
+NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
@@ -200,8 +202,11 @@ def table1_lines(write_plot: bool) -> list[str]:
 
 def table2_lines(write_plot: bool) -> list[str]:
     folders = {path.name: path for path in sorted(WIP_TABLE2.glob("*")) if (path / "evaluations.jsonl").is_file()}
+    for path in sorted(NOBUDGET.glob("*")):
+        folders[f"{path.name} (no budget, superseded)"] = path
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
-    ended = [json.loads((f / "sweep_cell.json").read_text()) for f in folders.values() if (f / "sweep_cell.json").is_file()]
+    ended = {label: json.loads((f / "sweep_cell.json").read_text()) for label, f in folders.items()
+             if (f / "sweep_cell.json").is_file()}  # fmt: skip
     lines = [
         "## The current design's Table II chains, as far as they ran (`studies/chain_progress.py`)",
         "",
@@ -211,23 +216,25 @@ def table2_lines(write_plot: bool) -> list[str]:
         "and 600k steps a cell for every method, one thread, beside one other training run. 50 validation episodes "
         "every 100k steps; the records are the committed `models/wip/table2_current/<cell>/evaluations.jsonl`; "
         "curves (steps to capture): `studies/records/table2_current.png`. The tables come when a team's cells have "
-        "all ended (`python evaluate.py --sweep runs/sweeps/table2_current`).",
+        "all ended (`python evaluate.py --sweep runs/sweeps/table2_current`). MACD-RL holds the kept fraction at "
+        "0.5; its first 3v1 cell, run without a budget (kept every edge), is labelled superseded "
+        "(`studies/records/table2_current_nobudget/`).",
         "",
         *progress_lines(curves),
     ]
     if ended:
         lines += [
             "",
-            f"Ended cells: the model the checkpoint rule chose on {ended[0]['pick_episodes']} validation episodes "
-            f"(seeds {VALIDATION_SEED:,} + k).",
+            f"Ended cells: the model the checkpoint rule chose on {next(iter(ended.values()))['pick_episodes']} "
+            f"validation episodes (seeds {VALIDATION_SEED:,} + k).",
             "",
             "| cell | chosen | success / steps | kept fraction |",
             "|---|---|---|---|",
         ]
-        for record in ended:
-            cell, chosen = record["cell"], record["chosen"]
+        for label, record in ended.items():
+            chosen = record["chosen"]
             lines.append(
-                f"| {cell['name']}_{cell['method']}_s{cell['seed']} | {chosen['file']} ({chosen['timesteps']:,} steps) "
+                f"| {label} | {chosen['file']} ({chosen['timesteps']:,} steps) "
                 f"| {chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} |"
             )
     if write_plot and curves:

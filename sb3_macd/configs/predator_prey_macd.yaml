@@ -37,10 +37,15 @@ algo_kwargs:
   # The VAE's prior term at 0.1 (a beta-VAE), as in navigation_macd.yaml: at 1 the posteriors collapsed onto
   # the prior and the 3v1 model's filter dropped every edge (benchmarks/RESULTS.md, "The recipe").
   cd_kl_weight: 0.1
-  # No communication budget: the filter study on validation episodes chose the monotone f alone over holding the
-  # kept fraction at 0.5 or 0.4 (benchmarks/RESULTS.md, "The filter's trade-off on validation episodes"; the
-  # shipped first-design models trained with 0.4).
-  target_kept_fraction: null
+  # The kept fraction held at 0.5. The filter study on validation episodes chose the monotone f alone (no budget)
+  # by a rule that admits only settings keeping at most half of the in-range edges, measured after 200k steps
+  # (kept 0.43 at navigation N=15; benchmarks/RESULTS.md, "The filter's trade-off on validation episodes"). At full
+  # budgets, on validation episodes, that setting fails the rule's own condition: it kept 0.91 at N=15 after 4M
+  # steps and 1.00 at predator-prey 3v1 after 600k (studies/records/table2_current_nobudget). The setting the rule
+  # ranks next and that holds the condition by construction is the kept fraction held at 0.5
+  # (mono_target50_fast: 24% against mono's 25% at N=15). Table I's chain, whose cells ran before this evidence,
+  # keeps the monotone f alone (navigation_macd_finetune.yaml).
+  target_kept_fraction: 0.5
   lagrange_lr: 0.5
   comm_coef: 0.0
 eval_freq: 100000

@@ -4,8 +4,11 @@
 # predator_prey_<method>.yaml and 600k steps a cell for every method. The prey is the one studies/sweeps/prey_choice.yaml
 # chose on validation episodes before any cell here ran (studies/prey_choice.py, RESULTS "prey_choice"): "evade", on
 # which no communication needs significantly more steps than TRANSFER at 3v1 (20.80 against 18.55) and 7v2 (17.04
-# against 15.74); on the default fleeing prey it does not (16.73 / 16.55, 13.50 / 13.18). The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test
-# over the pooled episodes, marks against TRANSFER); the shipped zip of a cell is seed 0's.
+# against 15.74); on the default fleeing prey it does not (16.73 / 16.55, 13.50 / 13.18). MACD-RL's filter holds
+# the kept fraction at 0.5 (predator_prey_macd.yaml says why: without a budget the filter kept every edge at 3v1);
+# the first MACD-RL 3v1 cell, run without a budget, is kept in studies/records/table2_current_nobudget/.
+# The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test over the
+# pooled episodes, marks against TRANSFER); the shipped zip of a cell is seed 0's.
 #   python train.py --sweep studies/sweeps/table2_current.yaml --workers 2 --threads 1     # resume: the same command
 name: table2_current
 methods: [macd, transfer, none]
