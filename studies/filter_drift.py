@@ -1,0 +1,138 @@
+"""Does the filter stay selective over a long run? The kept fraction of in-range edges against training steps.
+
+    python studies/filter_drift.py --record [RUN ...]   # read the runs' TensorBoard logs, write the record
+    python studies/filter_drift.py [--no-write | --check]   # the section and figure, from the record alone
+
+The filter study chose MACD-RL's filter after 200k steps at navigation N=15 by a rule that admits only settings
+keeping at most half of the in-range edges (RESULTS "The filter's trade-off on validation episodes"). This asks
+whether that holds at the chains' full budgets. Per run, ``comm/kept_edge_fraction`` (the sampled edges of each
+rollout, as MACDPPO logs it) every 100k steps, and the kept fraction of the model the checkpoint rule chose on
+300 validation episodes, acting deterministically (the run's ``sweep_cell.json``). ``--record`` defaults to the
+MACD-RL cells of ``runs/sweeps/table1_current`` and ``runs/sweeps/table2_current``; it writes
+``studies/records/filter_drift.json``, from which the section and ``studies/records/filter_drift.png`` come.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from results_md import benchmark_parser, publish  # noqa: E402
+
+RECORD = ROOT / "studies" / "records" / "filter_drift.json"
+FIGURE = ROOT / "studies" / "records" / "filter_drift.png"
+DEFAULT_RUNS = [ROOT / "runs" / "sweeps" / sweep for sweep in ("table1_current", "table2_current")]
+TAG = "comm/kept_edge_fraction"
+EVERY = 100_000
+
+
+def read_run(run: pathlib.Path) -> dict:
+    """One run's kept fraction in training, every ``EVERY`` steps (the last logged value up to each), its budget
+    and its chosen model's kept fraction on validation episodes (None until the cell has ended)."""
+    import yaml
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    points: dict[int, float] = {}
+    for events in sorted((run / "tb").glob("*/events.out.tfevents*")):  # every segment of the run, in order
+        accumulator = EventAccumulator(str(events), size_guidance={"scalars": 0})
+        accumulator.Reload()
+        if TAG in accumulator.Tags()["scalars"]:
+            points.update({int(e.step): float(e.value) for e in accumulator.Scalars(TAG)})
+    steps = sorted(points)
+    curve = []
+    for mark in range(EVERY, (steps[-1] if steps else 0) + 1, EVERY):
+        last = max((s for s in steps if s <= mark), default=None)
+        if last is not None:
+            curve.append([mark, round(points[last], 4)])
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    cell = run / "sweep_cell.json"
+    chosen = json.loads(cell.read_text())["chosen"] if cell.is_file() else None
+    return {
+        "run": str(run.relative_to(ROOT)) if run.is_relative_to(ROOT) else str(run),
+        "env": config["env"],
+        "env_kwargs": config.get("env_kwargs", {}),
+        "target_kept_fraction": config.get("algo_kwargs", {}).get("target_kept_fraction"),
+        "curve": curve,
+        "chosen_kept_fraction": None if chosen is None else chosen.get("kept_fraction"),
+        "chosen_timesteps": None if chosen is None else chosen["timesteps"],
+    }
+
+
+def record(runs: list[pathlib.Path]) -> None:
+    folders = []
+    for run in runs:
+        if (run / "tb").is_dir():
+            folders.append(run)
+        else:  # a sweep folder: its MACD-RL cells
+            folders += sorted(p for p in run.glob("*_macd_s*") if (p / "tb").is_dir())
+    if not folders:
+        raise SystemExit(f"no run with TensorBoard logs under {', '.join(map(str, runs))}")
+    rows = {f.name: read_run(f) for f in folders}
+    RECORD.write_text(json.dumps(rows, indent=1) + "\n")
+    print(f"wrote {RECORD} ({len(rows)} runs)")
+
+
+def plot(rows: dict[str, dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name, row in rows.items():
+        budget = row["target_kept_fraction"]
+        label = f"{name} ({'no budget' if budget is None else f'held at {budget}'})"
+        ax.plot([c[0] for c in row["curve"]], [c[1] for c in row["curve"]], marker=".", label=label)
+    ax.axhline(0.5, color="grey", linestyle="--", linewidth=0.8)
+    ax.set_xlabel("env-steps of the cell")
+    ax.set_ylabel("kept fraction of in-range edges\n(sampled, in training)")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(FIGURE, dpi=110)
+    plt.close(fig)
+
+
+def lines(rows: dict[str, dict]) -> list[str]:
+    out = [
+        "## Does the filter stay selective over a long run? (`studies/filter_drift.py`)",
+        "",
+        "MACD-RL cells of the current design's chains: the kept fraction of in-range edges in training (the "
+        "sampled edges of each rollout, `comm/kept_edge_fraction`) at 100k steps and every million steps after, "
+        "and the kept fraction of the model the checkpoint rule chose on 300 validation episodes (seeds 500,000 + "
+        "k, acting deterministically). Record: `studies/records/filter_drift.json` (from the runs' TensorBoard "
+        "logs, `--record`); curves: `studies/records/filter_drift.png`. The dashed line is the filter study's "
+        "condition, at most half of the in-range edges.",
+        "",
+        "| cell | budget | in training: at 100k | at 1M | at 2M | at 3M | at 4M | last (steps) | chosen model, validation |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, row in rows.items():
+        at = dict((int(s), v) for s, v in row["curve"])
+        cells = [f"{at[m]:.2f}" if m in at else "-" for m in (100_000, 1_000_000, 2_000_000, 3_000_000, 4_000_000)]
+        last = f"{row['curve'][-1][1]:.2f} ({row['curve'][-1][0]:,})" if row["curve"] else "-"
+        chosen = "-" if row["chosen_kept_fraction"] is None else f"{row['chosen_kept_fraction']:.2f}"
+        budget = "none" if row["target_kept_fraction"] is None else f"held at {row['target_kept_fraction']}"
+        out.append(f"| {name} | {budget} | " + " | ".join(cells) + f" | {last} | {chosen} |")
+    return out
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--record", nargs="*", type=pathlib.Path, help="runs or sweep folders to read (TensorBoard)")
+    args = parser.parse_args()
+    if args.record is not None:
+        record(args.record or DEFAULT_RUNS)
+    if not RECORD.is_file():
+        parser.error(f"no record {RECORD.relative_to(ROOT)}: run with --record first")
+    rows = json.loads(RECORD.read_text())
+    if not args.check and not args.no_write:
+        plot(rows)
+    publish("filter_drift", lines(rows), write=not args.no_write, check=args.check)
+
+
+if __name__ == "__main__":
+    main()
