@@ -25,6 +25,12 @@ from results_md import benchmark_parser, publish  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
 
 PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
+#: cells a chain ran and then superseded (a setting changed by a rule's follow-through), kept as records: they are
+#: trials their method got, though the spec no longer names them
+SUPERSEDED = {
+    "studies/sweeps/table1_current.yaml": ROOT / "studies" / "records" / "table1_current_target40",
+    "studies/sweeps/table2_current.yaml": ROOT / "studies" / "records" / "table2_current_nobudget",
+}
 
 
 def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
@@ -34,6 +40,11 @@ def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
     for cell in cells:
         effort[cell.method][0] += 1
         effort[cell.method][1] += cell.config.total_timesteps
+    superseded = SUPERSEDED.get(str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else "")
+    for config in sorted(superseded.glob("*/config.yaml")) if superseded else []:
+        record = yaml.safe_load(config.read_text())
+        effort[record["method"]][0] += 1
+        effort[record["method"]][1] += int(record["total_timesteps"])
     return {m: (n, steps) for m, (n, steps) in effort.items()}
 
 
@@ -52,7 +63,9 @@ def main() -> None:
         "## Search effort per method (`studies/search_effort.py`)",
         "",
         "Cells each method was trained in, per study, and their summed step budgets (sweeps) or time limits (probes);",
-        "read from the specs, not from the runs. `-`: the method had no cell.",
+        "read from the specs, not from the runs, plus the cells a chain ran and superseded (kept as records:",
+        "`studies/records/table1_current_target40/`, `studies/records/table2_current_nobudget/`). `-`: the method had",
+        "no cell.",
         "",
         "| study | MACD-RL cells | MACD-RL budget | TRANSFER cells | TRANSFER budget | none cells | the same for both |",
         "|---|---|---|---|---|---|---|",
