@@ -94,11 +94,12 @@ def progress_lines(curves: dict[str, list[dict]]) -> list[str]:
     return lines
 
 
-def cell_folders() -> dict[str, pathlib.Path]:
-    """Each cell's record folder by its label: the chain's own, and the superseded target-0.4 cell's, labelled."""
-    folders = {path.name: path for path in sorted(WIP.glob("*")) if (path / "evaluations.jsonl").is_file()}
-    for path in sorted(TARGET40.glob("*")):
-        folders[f"{path.name} (kept held at 0.4, superseded)"] = path
+def cell_folders(wip: pathlib.Path, superseded: pathlib.Path, why: str) -> dict[str, pathlib.Path]:
+    """Each cell's record folder by its label: the chain's own (``wip``), and its superseded cells' (kept in
+    ``superseded``), labelled with ``why``."""
+    folders = {path.name: path for path in sorted(wip.glob("*")) if (path / "evaluations.jsonl").is_file()}
+    for path in sorted(superseded.glob("*")):
+        folders[f"{path.name} ({why}, superseded)"] = path
     return folders
 
 
@@ -175,7 +176,7 @@ def start_lines() -> list[str]:
 
 
 def table1_lines(write_plot: bool) -> list[str]:
-    folders = cell_folders()
+    folders = cell_folders(WIP, TARGET40, "kept held at 0.4")
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
@@ -201,9 +202,7 @@ def table1_lines(write_plot: bool) -> list[str]:
 
 
 def table2_lines(write_plot: bool) -> list[str]:
-    folders = {path.name: path for path in sorted(WIP_TABLE2.glob("*")) if (path / "evaluations.jsonl").is_file()}
-    for path in sorted(NOBUDGET.glob("*")):
-        folders[f"{path.name} (no budget, superseded)"] = path
+    folders = cell_folders(WIP_TABLE2, NOBUDGET, "no budget")
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     ended = {label: json.loads((f / "sweep_cell.json").read_text()) for label, f in folders.items()
              if (f / "sweep_cell.json").is_file()}  # fmt: skip

@@ -28,8 +28,8 @@ PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
 #: cells a chain ran and then superseded (a setting changed by a rule's follow-through), kept as records: they are
 #: trials their method got, though the spec no longer names them
 SUPERSEDED = {
-    "studies/sweeps/table1_current.yaml": ROOT / "studies" / "records" / "table1_current_target40",
-    "studies/sweeps/table2_current.yaml": ROOT / "studies" / "records" / "table2_current_nobudget",
+    ROOT / "studies" / "sweeps" / "table1_current.yaml": ROOT / "studies" / "records" / "table1_current_target40",
+    ROOT / "studies" / "sweeps" / "table2_current.yaml": ROOT / "studies" / "records" / "table2_current_nobudget",
 }
 
 
@@ -40,7 +40,7 @@ def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
     for cell in cells:
         effort[cell.method][0] += 1
         effort[cell.method][1] += cell.config.total_timesteps
-    superseded = SUPERSEDED.get(str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else "")
+    superseded = SUPERSEDED.get(path)
     for config in sorted(superseded.glob("*/config.yaml")) if superseded else []:
         record = yaml.safe_load(config.read_text())
         effort[record["method"]][0] += 1
