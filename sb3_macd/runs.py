@@ -55,6 +55,8 @@ CHECKPOINTS = "checkpoints"
 SWEEP_CELL_FILE = "sweep_cell.json"
 SWEEP_FAILED_FILE = "sweep_failed.json"
 CHOSEN_MODEL_FILE = "chosen_model.zip"
+#: a finished cell's chosen model on the evaluation seeds (evaluate.py --sweep): its per-episode results
+SWEEP_EVAL_FILE = "sweep_eval.json"
 NORMALIZER = "sb3_macd/normalizer.json"
 RUN_STATE = "sb3_macd/run_state.json"
 #: what makes a folder a run's (anything else in it is left alone)
@@ -120,6 +122,10 @@ class RunDir:
     @property
     def chosen_model_file(self) -> pathlib.Path:
         return self.path / CHOSEN_MODEL_FILE
+
+    @property
+    def sweep_eval_file(self) -> pathlib.Path:
+        return self.path / SWEEP_EVAL_FILE
 
     def checkpoints(self) -> list[pathlib.Path]:
         """The periodic checkpoints ``ckpt_<timesteps>.zip``, oldest first."""

@@ -25,9 +25,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, publish  # noqa: E402
 
+from sb3_macd.evaluation import EpisodeResults  # noqa: E402
 from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 from sb3_macd.serialization import model_design  # noqa: E402
+from sb3_macd.sweeps import cached_evaluation, how_measured, paper_tables, read_yaml  # noqa: E402
 from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E402
 
 ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
@@ -41,6 +43,7 @@ def first_design_model(name: str) -> pathlib.Path:
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 WIP_TABLE2 = ROOT / "models" / "wip" / "table2_current"
+SPEC_TABLE2 = ROOT / "studies" / "sweeps" / "table2_current.yaml"
 #: Table II's first MACD-RL cell, run without a communication budget before the config held the kept fraction at 0.5
 NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
@@ -201,6 +204,42 @@ def table1_lines(write_plot: bool) -> list[str]:
     return lines
 
 
+def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path) -> list[str]:
+    """The paper's table of the teams whose cells have all ended, for every method and seed of the spec, each
+    chosen model on the evaluation seeds (``sweep_eval.json``, written by ``evaluate.py --sweep`` and kept by
+    tools/keep_wip.py); teams still running are left out, so no row mixes ended and missing seeds."""
+    spec = read_yaml(spec_path, "sweep spec")
+    expected = {(method, seed) for method in spec["methods"] for seed in spec["seeds"]}
+    teams: dict[str, dict] = {}
+    for folder in sorted(wip.glob("*")):
+        record, stored = RunDir(folder).sweep_cell(), cached_evaluation(folder)
+        if record is not None and stored is not None:
+            cell = record["cell"]
+            result = EpisodeResults.from_json(stored, name=cell["id"])
+            measured = (stored["key"]["episodes"], stored["key"]["seed"])
+            teams.setdefault(cell["team"], {})[(cell["method"], cell["seed"])] = {**cell, "result": result, "on": measured}
+    entries = [e for cells in teams.values() if set(cells) == expected for e in cells.values()]
+    if not entries:
+        return []
+    measured = {e["on"] for e in entries}
+    if len(measured) > 1:
+        raise ValueError(f"{wip}: the cells were evaluated on different episodes or seeds: {sorted(measured)}")
+    _, text = paper_tables(entries, "markdown", titles=False)
+    rows = text.splitlines()
+    rows[0] += " paper MACD-RL steps |"
+    rows[1] += "---|"
+    rows[2:] = [f"{row} {PAPER['pp' + row.split('|')[1].strip()]} |" for row in rows[2:]]
+    episodes, seed = measured.pop()
+    return [
+        "",
+        "Teams whose cells have all ended, every method and seed, on the evaluation seeds (`python evaluate.py "
+        f"--sweep runs/sweeps/{wip.name}`; the episodes are kept in `models/wip/{wip.name}/<cell>/sweep_eval.json`): "
+        + how_measured(entries, episodes, seed),
+        "",
+        *rows,
+    ]
+
+
 def table2_lines(write_plot: bool) -> list[str]:
     folders = cell_folders(WIP_TABLE2, NOBUDGET, "no budget")
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
@@ -236,6 +275,7 @@ def table2_lines(write_plot: bool) -> list[str]:
                 f"| {label} | {chosen['file']} ({chosen['timesteps']:,} steps) "
                 f"| {chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} |"
             )
+    lines += evaluation_lines(WIP_TABLE2, SPEC_TABLE2)
     if write_plot and curves:
         title = "table2_current: predator-prey against the evading prey, one chain per method and seed"
         plot(curves, ROOT / "studies" / "records" / "table2_current.png", title, metric="steps")

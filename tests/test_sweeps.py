@@ -3,6 +3,7 @@
 import json
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -149,7 +150,7 @@ def _sweep_command(out):
     return [sys.executable, str(ROOT / "train.py"), "--sweep", str(SMOKE), "--workers", "2", "--out", str(out)]
 
 
-def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_path, capsys):
+def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_path, capsys, monkeypatch):
     out = tmp_path / "smoke"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     driver = subprocess.Popen(_sweep_command(out), cwd=tmp_path, env=env, start_new_session=True,
@@ -191,6 +192,24 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
     row = tables["navigation"][0]
     assert row["team"] == "3" and row["macd seeds"] == 2 and row["transfer seeds"] == 2
     assert 0 <= row["macd success"] <= 100 and row["macd messages"] >= 0 and len(row["macd vs transfer"].split()) == 3
+
+    # The evaluation cache follows a run folder copied elsewhere (new mtimes), as models/wip keeps it, and is
+    # keyed by the model's content: the copy is not evaluated again, a changed model is.
+    copy = tmp_path / "copied" / "nav3_macd_s0"
+    shutil.copytree(out / "nav3_macd_s0", copy, copy_function=shutil.copyfile)
+    cell = {"id": "nav3_macd_s0", "run_dir": str(copy)}
+    cached = sweeps.tables.cached_evaluation(copy)
+    assert cached["key"]["episodes"] == 4 and len(cached["episodes"]["steps"]) == 4
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("evaluated again although the cache holds this model's episodes")
+
+    monkeypatch.setattr(sweeps.tables, "evaluate_saved_model", must_not_run)
+    again = sweeps.evaluate_cell(cell, 4, sweeps.tables.EVAL_SEED)
+    assert again.steps.tolist() == cached["episodes"]["steps"]
+    (copy / sweeps.CHOSEN).write_bytes((copy / sweeps.CHOSEN).read_bytes() + b"\0")
+    with pytest.raises(AssertionError, match="evaluated again"):
+        sweeps.evaluate_cell(cell, 4, sweeps.tables.EVAL_SEED)
 
 
 def test_the_tables_mark_every_communicating_method_against_no_communication_when_it_ran():
@@ -395,3 +414,32 @@ def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the
     # step 4: episode 0 has ended with every landmark covered (1.0), episode 1 covers 2 of 3
     expected = [(1 / 3 + 0) / 2, (1 / 3 + 2 / 3) / 2, (1 + 1 / 3) / 2, (1 + 2 / 3) / 2]
     assert record["covered_fraction"] == pytest.approx(expected, abs=1e-5)
+
+
+def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
+    sys.path.insert(0, str(ROOT / "studies"))
+    import chain_progress
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump({"methods": ["macd", "transfer"], "seeds": [0, 1]}))
+    rng = np.random.default_rng(0)
+
+    def cell(team, method, seed, steps_mean):
+        folder = tmp_path / "wip" / f"pp{team}_{method}_s{seed}"
+        folder.mkdir(parents=True)
+        record = {"env": "predator_prey", "team": team, "method": method, "seed": seed, "id": folder.name}
+        (folder / sweeps.DONE_FILE).write_text(json.dumps({"cell": record}))
+        steps = rng.normal(steps_mean, 1.0, size=20).tolist()
+        episodes = {"success": [True] * 20, "steps": steps, "reward": [-s / 10 for s in steps],
+                    "messages": [1.0] * 20, "candidates": [2.0] * 20}  # fmt: skip
+        key = {"episodes": 20, "seed": 1_000_000, "model_sha256": "0"}
+        (folder / "sweep_eval.json").write_text(json.dumps({"key": key, "episodes": episodes}))
+
+    for method, seed in [("macd", 0), ("macd", 1), ("transfer", 0), ("transfer", 1)]:
+        cell("3v1", method, seed, 15.0 if method == "macd" else 20.0)
+    cell("5v2", "macd", 0, 15.0)  # the team's other cells still run: no row
+    lines = chain_progress.evaluation_lines(tmp_path / "wip", spec)
+    rows = [line for line in lines if line.startswith("| 3v1") or line.startswith("| 5v2")]
+    assert len(rows) == 1 and rows[0].startswith("| 3v1 | 100.0 ± 0.0 | 14.9")
+    assert rows[0].rstrip(" |").endswith("| = + + | 20.2")
+    assert "Several seeds" in " ".join(lines) and "20 episodes per model on the evaluation seeds 1000000" in " ".join(lines)

@@ -216,6 +216,27 @@ def test_pick_archive_moves_every_file_of_the_replaced_model_and_nothing_else(tm
     assert (dest / "nav_macd.stage1.yaml").read_text() == "nav_macd.stage1.yaml"
 
 
+def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(tiny_config, tmp_path):
+    sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/keep_wip.py
+    import keep_wip
+
+    from sb3_macd.runs import RunDir
+
+    run = RunDir(tmp_path / "run")
+    assert train_main(["--config", str(tiny_config), "--out", str(run.path), "--no-progress", "--timesteps", "200"]) == 0
+    run.sweep_eval_file.write_text("{}")
+    run.model_file.unlink()  # a run cut between checkpoints: its newest checkpoint is what continues it
+    checkpoints = sorted(run.checkpoints(), key=lambda p: int(p.stem.split("_")[1]))
+    assert len(checkpoints) >= 2 and (run.path / "tb").is_dir()
+    dest = tmp_path / "wip" / "run"
+    (dest / "stale").mkdir(parents=True)
+    keep_wip.keep(run, dest)
+    assert not (dest / "tb").exists() and not (dest / "stale").exists()
+    for name in ("run.json", "config.yaml", "training.json", "evaluations.jsonl", "best_model.zip", "sweep_eval.json"):
+        assert (dest / name).read_bytes() == (run.path / name).read_bytes(), name
+    assert [p.name for p in (dest / "checkpoints").iterdir()] == [checkpoints[-1].name]
+
+
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
     assert train_tiny(tiny_config, tmp_path / "run") == 0
     result = subprocess.run(

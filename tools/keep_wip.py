@@ -3,7 +3,8 @@
     python tools/keep_wip.py runs/sweeps/table1_current models/wip/table1_current
 
 Copies every run folder of the sweep (config, run and training records, evaluations, best and chosen models, a
-finished cell's ``sweep_cell.json``, and the newest checkpoint, which carries the model, optimizer, reward
+finished cell's ``sweep_cell.json`` and its evaluation-seed episodes ``sweep_eval.json`` once ``evaluate.py --sweep``
+ran, and the newest checkpoint, which carries the model, optimizer, reward
 normaliser and run state), without TensorBoard logs or older checkpoints, and replaces what the destination held
 for those folders. A later session continues with ``cp -r <dest>/* runs/sweeps/<name>/`` and the sweep's own
 command (models/wip/README.md).
@@ -29,7 +30,8 @@ def keep(run: RunDir, dest: pathlib.Path) -> list[str]:
     shutil.rmtree(dest, ignore_errors=True)
     dest.mkdir(parents=True)
     files = [run.run_file, run.config_file, run.training_file, run.evaluations_file, run.best_model_file,
-             run.best_record_file, run.sweep_cell_file, run.chosen_model_file, run.model_file]  # fmt: skip
+             run.best_record_file, run.sweep_cell_file, run.chosen_model_file, run.sweep_eval_file,
+             run.model_file]  # fmt: skip
     copied = []
     for path in files:
         if path.is_file():

@@ -49,12 +49,22 @@ from sb3_macd.sweeps.spec import (
     resolve_cell_config,
     team_label,
 )
-from sb3_macd.sweeps.tables import BASELINE, TABLES, evaluate_cell, paper_tables, read_cells, sweep_curves_plot, sweep_tables
+from sb3_macd.sweeps.tables import (
+    BASELINE,
+    TABLES,
+    cached_evaluation,
+    evaluate_cell,
+    how_measured,
+    paper_tables,
+    read_cells,
+    sweep_curves_plot,
+    sweep_tables,
+)
 from sb3_macd.sweeps.trial import finished_record, newest_checkpoint, run_cell
 
 __all__ = [
-    "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params", "evaluate_cell",
-    "finished_record", "load_search", "load_searches", "load_sweep", "newest_checkpoint", "paper_tables", "read_cells",
-    "read_yaml", "ready_cells", "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot",
-    "sweep_tables", "team_label",
+    "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params",
+    "cached_evaluation", "evaluate_cell", "finished_record", "how_measured", "load_search", "load_searches",
+    "load_sweep", "newest_checkpoint", "paper_tables", "read_cells", "read_yaml", "ready_cells",
+    "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_tables", "team_label",
 ]  # fmt: skip

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
@@ -14,7 +15,7 @@ import numpy as np
 from sb3_macd.envs import SCENARIOS, scenario_class
 from sb3_macd.evaluation import EVAL_SEED, HIGHER_IS_BETTER, METRICS, EpisodeResults, welch_mark
 from sb3_macd.extras import require
-from sb3_macd.runs import RunDir
+from sb3_macd.runs import RunDir, atomic_write
 from sb3_macd.training import evaluate_saved_model
 from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
 
@@ -31,21 +32,28 @@ def read_cells(root: str | os.PathLike) -> list[dict[str, Any]]:
 
 
 def evaluate_cell(cell: dict[str, Any], episodes: int, seed: int) -> Any | None:
-    """The chosen model of a finished cell on the evaluation seeds (cached in the run folder); None if unfinished."""
+    """The chosen model of a finished cell on the evaluation seeds (cached in the run folder, ``sweep_eval.json``,
+    keyed by the episodes, the seed and the model file's content, so a copied run folder keeps its cache); None if
+    unfinished."""
 
-    run_dir = pathlib.Path(cell["run_dir"])
-    model_path = RunDir(run_dir).chosen_model_file
-    if not RunDir(run_dir).sweep_cell_file.is_file() or not model_path.is_file():
+    run = RunDir(cell["run_dir"])
+    model_path = run.chosen_model_file
+    if not run.sweep_cell_file.is_file() or not model_path.is_file():
         return None
-    key = {"episodes": episodes, "seed": seed, "model_mtime": model_path.stat().st_mtime_ns}
-    cache = run_dir / "sweep_eval.json"
-    if cache.is_file():
-        stored = json.loads(cache.read_text())
-        if stored.get("key") == key:
-            return EpisodeResults.from_json(stored, name=cell["id"])
+    key = {"episodes": episodes, "seed": seed, "model_sha256": hashlib.sha256(model_path.read_bytes()).hexdigest()}
+    stored = cached_evaluation(run.path)
+    if stored is not None and stored["key"] == key:
+        return EpisodeResults.from_json(stored, name=cell["id"])
     result, _ = evaluate_saved_model(model_path, episodes, seed, name=cell["id"])
-    cache.write_text(json.dumps({"key": key, "episodes": result.to_json()["episodes"]}))
+    atomic_write(run.sweep_eval_file, json.dumps({"key": key, "episodes": result.to_json()["episodes"]}).encode())
     return result
+
+
+def cached_evaluation(run_dir: str | os.PathLike) -> dict[str, Any] | None:
+    """A run folder's ``sweep_eval.json`` (``key``: episodes, seed, model hash; ``episodes``: per-episode results),
+    or None when it has none."""
+    path = RunDir(run_dir).sweep_eval_file
+    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None = None, fmt: str = "markdown") -> str:
@@ -60,11 +68,22 @@ def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None 
             missing.append(cell["id"])
         else:
             entries.append({**cell, "result": result})
-    seeds = {}
+    how = how_measured(entries, episodes, seed)
+    payload, text = paper_tables(entries, fmt)
+    if fmt == "json":
+        return json.dumps({"how": how, "unfinished": missing, **payload}, indent=1)
+    if fmt == "csv":
+        return text + f"# {how}\n" + (f"# unfinished: {' '.join(missing)}\n" if missing else "")
+    return text + f"\n\n{how}" + (f"\nNot finished (left out): {', '.join(missing)}." if missing else "")
+
+
+def how_measured(entries: list[dict[str, Any]], episodes: int, seed: int) -> str:
+    """How the tables of ``entries`` (see :func:`paper_tables`) were measured, in one paragraph."""
+    seeds: dict[tuple[str, str, str], set] = {}
     for e in entries:
         seeds.setdefault((e["env"], e["team"], e["method"]), set()).add(e["seed"])
     several = max((len(v) for v in seeds.values()), default=0) > 1
-    how = (
+    return (
         f"{episodes} episodes per model on the evaluation seeds {seed} + k, acting deterministically; each cell's "
         "model chosen by the checkpoint rule (sweep_cell.json). "
         + (
@@ -75,12 +94,6 @@ def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None 
         + " Marks: success/steps/reward against TRANSFER, and against no communication where it ran; + better,"
         " = no significant difference, - worse."
     )
-    payload, text = paper_tables(entries, fmt)
-    if fmt == "json":
-        return json.dumps({"how": how, "unfinished": missing, **payload}, indent=1)
-    if fmt == "csv":
-        return text + f"# {how}\n" + (f"# unfinished: {' '.join(missing)}\n" if missing else "")
-    return text + f"\n\n{how}" + (f"\nNot finished (left out): {', '.join(missing)}." if missing else "")
 
 
 def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: bool = True) -> tuple[dict, str]:
