@@ -218,7 +218,9 @@ def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path) -> list[str]:
             result = EpisodeResults.from_json(stored, name=cell["id"])
             measured = (stored["key"]["episodes"], stored["key"]["seed"])
             teams.setdefault(cell["team"], {})[(cell["method"], cell["seed"])] = {**cell, "result": result, "on": measured}
+    order = {method: i for i, method in enumerate(spec["methods"])}  # the spec's method order, as evaluate.py's
     entries = [e for cells in teams.values() if set(cells) == expected for e in cells.values()]
+    entries.sort(key=lambda e: (order[e["method"]], e["seed"]))
     if not entries:
         return []
     measured = {e["on"] for e in entries}
