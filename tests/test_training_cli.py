@@ -216,6 +216,40 @@ def test_pick_archive_moves_every_file_of_the_replaced_model_and_nothing_else(tm
     assert (dest / "nav_macd.stage1.yaml").read_text() == "nav_macd.stage1.yaml"
 
 
+def test_pick_refuses_to_compare_with_a_model_of_another_task(tiny_config, tmp_path):
+    sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/pick.py
+    import pick
+
+    from sb3_macd.envs import task_settings
+    from sb3_macd.runs import RunDir
+
+    run = RunDir(tmp_path / "run")
+    assert train_tiny(tiny_config, run.path) == 0
+    assert pick._other_task(run.model_file, run) == ""
+    shipped = CONFIG_DIR.parents[1] / "models" / "navigation_n6_macd.zip"
+    assert pick._other_task(shipped, run) == "max_steps: 50, not 20, n_agents: 6, not 3"
+    # the first design's slot counts shape the observation, not the task; a prey's policy is the task
+    assert task_settings("navigation", {"n_agents": 6, "k_agents": 4, "k_landmarks": 4}) == task_settings(
+        "navigation", {"n_agents": 6}
+    )
+    assert task_settings("predator_prey", {"prey_policy": "evade"}) != task_settings("predator_prey", {})
+    command = [sys.executable, str(CONFIG_DIR.parents[1] / "tools" / "pick.py"), str(run.path), "navigation_n6_macd"]
+    env = {**os.environ, "PYTHONPATH": str(CONFIG_DIR.parents[1])}
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, env=env)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "was trained on another task (max_steps: 50, not 20, n_agents: 6, not 3)" in result.stderr
+    assert shipped.is_file()
+
+
+def test_ship_names_the_task_settings_that_are_not_the_scenarios_defaults():
+    sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/ship.py
+    import ship
+
+    repo = CONFIG_DIR.parents[1]
+    assert ship._task_note(repo / "models" / "predator_prey_5v2_macd.zip") == ""  # the team is the heading's
+    assert ship._task_note(repo / "benchmarks/paper/prey/predator_prey_7v2_evade_macd.zip") == ", prey_policy evade"
+
+
 def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(tiny_config, tmp_path):
     sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/keep_wip.py
     import keep_wip

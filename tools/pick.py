@@ -14,10 +14,13 @@ reused when it was made on as many validation episodes and the run has not been 
 A model already shipped under ``<name>`` is replaced only when the new choice is better by the same rule (higher
 validation success, then fewer steps) on the same validation episodes (its ``<name>.best.json``'s scores when they
 were made on them, else the shipped zip is scored); otherwise nothing is written and the exit status is 1.
-``--replace`` ships anyway (say why in models/README.md). ``--archive DIR`` first moves the replaced model's files
-(``<name>.*``: the zip, its config and records, any earlier stage's records) to ``DIR``, whose ``README.md`` says
-what those models were: ``benchmarks/paper/table1.py`` shows each such folder as labelled earlier rows, and the
-archived zips still load and evaluate.
+``--against ZIP`` sets the model to beat instead (the replaced design's model of this run's task, when the shipped
+one was trained on another). The model beaten must have been trained on the run's task (``task_settings``: the
+scenario's arguments, slot counts aside); one trained on another task is a one-line error before any work, since
+its scores would not be comparable. ``--replace`` ships anyway (say why in models/README.md). ``--archive DIR``
+first moves the replaced model's files (``<name>.*``: the zip, its config and records, any earlier stage's
+records) to ``DIR``, whose ``README.md`` says what those models were: ``benchmarks/paper/table1.py`` shows each
+such folder as labelled earlier rows, and the archived zips still load and evaluate.
 """
 
 from __future__ import annotations
@@ -28,8 +31,17 @@ import pathlib
 import shutil
 
 from sb3_macd.cli import OneLineErrorParser
+from sb3_macd.envs import task_settings
 from sb3_macd.runs import RunDir
-from sb3_macd.training import VALIDATION_SEED, choose_model, evaluate_saved_model, recorded_choice, rule_key
+from sb3_macd.training import (
+    VALIDATION_SEED,
+    choose_model,
+    evaluate_saved_model,
+    load_config,
+    load_scenario_config,
+    recorded_choice,
+    rule_key,
+)
 
 HERE = pathlib.Path(__file__).resolve().parents[1] / "models"  # where shipped models go
 
@@ -41,6 +53,11 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--stages", nargs="*", default=[], help="train.json records of earlier stages to add up")
     parser.add_argument("--replace", action="store_true", help="replace a shipped model even if validation prefers it")
+    parser.add_argument(
+        "--against",
+        type=pathlib.Path,
+        help="the model to beat instead of models/<name>.zip: the replaced design's model of this run's task",
+    )
     parser.add_argument(
         "--archive",
         type=pathlib.Path,
@@ -56,17 +73,24 @@ def main() -> None:
     missing = [p for p in args.stages if not pathlib.Path(p).is_file()]
     if missing:
         parser.error(f"--stages: no such train.json record {missing[0]}")
+    rival = args.against or HERE / f"{args.name}.zip"
+    if args.against is not None and not args.against.is_file():
+        parser.error(f"--against: no such model {args.against}")
+    if rival.is_file() and not args.replace:
+        other = _other_task(rival, run)
+        if other:
+            parser.error(f"{rival} was trained on another task ({other}): pass --against a model of this task, or --replace")
     record = run.training()
     best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
-    verdict = _against_shipped(HERE / f"{args.name}.zip", best, args.episodes)
+    verdict = None if args.replace else _against_shipped(rival, best, args.episodes)
     if verdict is not None:
         better, scores = verdict
         print(scores)
-        if not better and not args.replace:
-            raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers it; --replace overrides)")
-    if args.archive is not None and verdict is not None:
+        if not better:
+            raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers {rival}; --replace overrides)")
+    if args.archive is not None and (HERE / f"{args.name}.zip").is_file():
         archive(HERE, args.name, args.archive)
     shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
@@ -108,9 +132,20 @@ def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict,
     return record["chosen"], record["candidates"]
 
 
+def _other_task(model: pathlib.Path, run: RunDir) -> str:
+    """How the task ``model`` was trained on differs from ``run``'s ("" when it is the same)."""
+    trained = load_scenario_config(model) or {}
+    config = load_config(run.config_file)
+    if trained.get("env", config.env) != config.env:
+        return f"{trained['env']}, not {config.env}"
+    theirs, ours = task_settings(config.env, trained.get("env_kwargs", {})), task_settings(config.env, config.env_kwargs)
+    differ = [k for k in sorted(set(theirs) | set(ours)) if theirs.get(k) != ours.get(k)]
+    return ", ".join(f"{k}: {theirs.get(k)}, not {ours.get(k)}" for k in differ)
+
+
 def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> tuple[bool, str] | None:
-    """Whether ``new`` beats the model shipped as ``shipped_zip`` by the checkpoint rule on the same validation
-    episodes, and the scores as a line; None when nothing is shipped under that name. The shipped model's score
+    """Whether ``new`` beats the model ``shipped_zip`` (shipped, or ``--against``) by the checkpoint rule on the same
+    validation episodes, and the scores as a line; None when there is no such model. The shipped model's score
     is its ``.best.json``'s when that was made on these episodes, else it is measured."""
     if not shipped_zip.is_file():
         return None

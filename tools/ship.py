@@ -24,9 +24,11 @@ import sys
 import yaml
 
 from sb3_macd.cli import OneLineErrorParser
+from sb3_macd.envs import scenario_class, task_settings
 from sb3_macd.evaluation import EpisodeResults, results_table
 from sb3_macd.fairness import check_same_recipe
 from sb3_macd.serialization import model_design
+from sb3_macd.training import load_scenario_config
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HERE = ROOT / "models"  # the shipped models
@@ -70,7 +72,8 @@ def main() -> None:
             if record.exists():
                 info = json.loads(record.read_text())
                 times.append(f"`{path.stem}`: {info['timesteps']:,} steps in {info['wall_time_min']:.0f} min")
-        heading = f"**{scenario}**, {model_design(paths[0])} design (`{' '.join(p.name for p in paths)}`)"
+        names = " ".join(p.name for p in paths)
+        heading = f"**{scenario}**, {model_design(paths[0])} design{_task_note(paths[0])} (`{names}`)"
         sections.append(f"{heading}\n\n{table}\n\nTraining: " + "; ".join(times))
     body = (
         f"Measured by `python tools/ship.py` ({args.episodes} episodes per model on evaluation seeds, deterministic; "
@@ -81,6 +84,18 @@ def main() -> None:
     before, rest = text.split(start, 1)
     README.write_text(before + start + "\n" + body + "\n" + end + rest.split(end, 1)[1])
     print(body)
+
+
+def _task_note(path: pathlib.Path) -> str:
+    """The settings of the task ``path`` was trained on that are not its scenario's defaults (team aside), as
+    ", prey_policy evade" (Table II's prey), or ""."""
+    trained = load_scenario_config(path) or {}
+    if "env" not in trained:
+        return ""
+    cls = scenario_class(trained["env"])
+    team = set(cls.parse_team(cls.team_label(trained["env_kwargs"])))
+    ours, defaults = task_settings(trained["env"], trained["env_kwargs"]), task_settings(trained["env"], {})
+    return "".join(f", {k} {v}" for k, v in ours.items() if k not in team and defaults.get(k) != v)
 
 
 def _scenario_order(path: pathlib.Path) -> tuple:

@@ -30,4 +30,17 @@ def make_scenario(name: str, n_envs: int = 1, seed: int | None = None, **kwargs:
     return cls(n_envs=n_envs, seed=seed, **kwargs)
 
 
-__all__ = ["SCENARIOS", "Navigation", "PredatorPrey", "Scenario", "make_scenario", "scenario_class"]
+def task_settings(name: str, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The task ``make_scenario(name, **kwargs)`` sets, every constructor default filled in, without what only shapes
+    the observation (the first design's slot counts, ``legacy_slots``): two models trained on equal settings were
+    trained on the same task, whatever their design."""
+    cls = scenario_class(name)
+    defaults = {
+        key: p.default
+        for key, p in inspect.signature(cls.__init__).parameters.items()
+        if key not in ("self", "n_envs", "seed") and p.default is not inspect.Parameter.empty
+    }
+    return {k: v for k, v in {**defaults, **kwargs}.items() if k not in cls.legacy_slots}
+
+
+__all__ = ["SCENARIOS", "Navigation", "PredatorPrey", "Scenario", "make_scenario", "scenario_class", "task_settings"]
