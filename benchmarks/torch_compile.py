@@ -18,6 +18,7 @@ other work, which slows both alike: the ratio is the figure. sb3_macd does not c
 
 from __future__ import annotations
 
+import itertools
 import os
 import tempfile
 import time
@@ -25,24 +26,14 @@ from collections import defaultdict
 
 import numpy as np
 import torch as th
-import yaml
 from results_md import benchmark_parser, machine, publish
+from set_encoder_buckets import build  # navigation_macd.yaml's model after one rollout and update
 
-from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.training import CONFIG_DIR, parse_schedule
+from sb3_macd import MACDPPO
 
 TEAMS = (6, 15)
+N_ENVS = 32  # navigation_macd.yaml's
 TARGETS = ("attend", "policy")
-
-
-def build(n_agents: int) -> MACDPPO:
-    config = yaml.safe_load((CONFIG_DIR / "navigation_macd.yaml").read_text())
-    algo = {k: parse_schedule(v) for k, v in config["algo_kwargs"].items()}
-    env = make_vec_env("navigation", config["n_envs"], seed=0, n_agents=n_agents)
-    model = MACDPPO("MACDPolicy", env, seed=0, policy_kwargs=config["policy_kwargs"], **algo)
-    model.learn(model.n_steps * model.n_envs)  # one rollout and update: warm-up, and a rollout to update on
-    model.policy.set_training_mode(True)
-    return model
 
 
 def compile_target(model: MACDPPO, target: str) -> None:
@@ -59,17 +50,19 @@ def minibatch_step(model: MACDPPO, seed: int):
     batch, budget = model._update_inputs(), model.comm_budget()
     generator = th.Generator().manual_seed(seed)
     minibatches = [th.randperm(batch.size, generator=generator)[: model.batch_size] for _ in range(8)]
-    turn = iter(range(10**9))
+    turns = itertools.cycle(minibatches)
 
     def step() -> None:
-        idx = minibatches[next(turn) % len(minibatches)]
+        idx = next(turns)
         model._minibatch_loss(batch, idx, 0.2, None, budget, defaultdict(list))[0].backward()
 
     return step
 
 
 def measure(n_agents: int, target: str, repeats: int) -> dict[str, float]:
-    eager, compiled = build(n_agents), build(n_agents)
+    eager, compiled = build("cdn", n_agents, N_ENVS), build("cdn", n_agents, N_ENVS)
+    for model in (eager, compiled):
+        model.policy.set_training_mode(True)
     compile_target(compiled, target)
     steps = {"eager": minibatch_step(eager, 0), "compiled": minibatch_step(compiled, 0)}
     start = time.perf_counter()

@@ -76,19 +76,18 @@ def main() -> None:
     rival = args.against or HERE / f"{args.name}.zip"
     if args.against is not None and not args.against.is_file():
         parser.error(f"--against: no such model {args.against}")
-    if rival.is_file() and not args.replace:
-        other = _other_task(rival, run)
-        if other:
-            parser.error(f"{rival} was trained on another task ({other}): pass --against a model of this task, or --replace")
+    other = _other_task(rival, run) if rival.is_file() else ""
+    if other and not args.replace:
+        parser.error(f"{rival} was trained on another task ({other}): pass --against a model of this task, or --replace")
     record = run.training()
     best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
     for score in scores:
         print(score)
-    verdict = None if args.replace else _against_shipped(rival, best, args.episodes)
+    verdict = None if other else _against_shipped(rival, best, args.episodes)  # another task's scores say nothing
     if verdict is not None:
         better, scores = verdict
         print(scores)
-        if not better:
+        if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers {rival}; --replace overrides)")
     if args.archive is not None and (HERE / f"{args.name}.zip").is_file():
         archive(HERE, args.name, args.archive)

@@ -20,10 +20,15 @@ def scenario_class(name: str) -> type[Scenario]:
         raise ValueError(f"unknown scenario {name!r}; expected one of {sorted(SCENARIOS)}") from None
 
 
+def _arguments(cls: type[Scenario]) -> list[str]:
+    """What a scenario's constructor takes besides ``n_envs`` and ``seed``: the task's settings."""
+    return [key for key in inspect.signature(cls.__init__).parameters if key not in ("self", "n_envs", "seed")]
+
+
 def make_scenario(name: str, n_envs: int = 1, seed: int | None = None, **kwargs: Any) -> Scenario:
     """Build scenario ``name`` with ``n_envs`` batched envs; unknown kwargs raise a ``ValueError``."""
     cls = scenario_class(name)
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "n_envs", "seed"}
+    accepted = set(_arguments(cls))
     unknown = sorted(set(kwargs) - accepted)
     if unknown:
         raise ValueError(f"{name} takes no argument(s) {unknown}; accepted: {sorted(accepted)}")
@@ -35,11 +40,7 @@ def task_settings(name: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     the observation (the first design's slot counts, ``legacy_slots``): two models trained on equal settings were
     trained on the same task, whatever their design."""
     cls = scenario_class(name)
-    defaults = {
-        key: p.default
-        for key, p in inspect.signature(cls.__init__).parameters.items()
-        if key not in ("self", "n_envs", "seed") and p.default is not inspect.Parameter.empty
-    }
+    defaults = {key: cls.default(key) for key in _arguments(cls) if cls.default(key) is not inspect.Parameter.empty}
     return {k: v for k, v in {**defaults, **kwargs}.items() if k not in cls.legacy_slots}
 
 
