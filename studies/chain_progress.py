@@ -25,11 +25,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from results_md import benchmark_parser, publish  # noqa: E402
 
-from sb3_macd.evaluation import EpisodeResults  # noqa: E402
 from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 from sb3_macd.serialization import model_design  # noqa: E402
-from sb3_macd.sweeps import cached_evaluation, how_measured, paper_tables, read_yaml  # noqa: E402
+from sb3_macd.sweeps import how_measured, paper_tables, read_yaml, recorded_entries  # noqa: E402
 from sb3_macd.training import evaluate_saved_model, recorded_choice  # noqa: E402
 
 ARCHIVE = ROOT / "benchmarks" / "paper" / "table1" / "first_design"  # tools/pick.py --archive
@@ -43,6 +42,8 @@ def first_design_model(name: str) -> pathlib.Path:
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 WIP_TABLE2 = ROOT / "models" / "wip" / "table2_current"
+#: where Table II's cells' records stay once its chains ended and their models shipped (tools/keep_wip.py --records-only)
+RECORDS_TABLE2 = ROOT / "benchmarks" / "paper" / "table2" / "current"
 SPEC_TABLE2 = ROOT / "studies" / "sweeps" / "table2_current.yaml"
 #: Table II's first MACD-RL cell, run without a communication budget before the config held the kept fraction at 0.5
 NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
@@ -209,41 +210,28 @@ def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path) -> list[str]:
     chosen model on the evaluation seeds (``sweep_eval.json``, written by ``evaluate.py --sweep`` and kept by
     tools/keep_wip.py); teams still running are left out, so no row mixes ended and missing seeds."""
     spec = read_yaml(spec_path, "sweep spec")
-    expected = {(method, seed) for method in spec["methods"] for seed in spec["seeds"]}
-    teams: dict[str, dict] = {}
-    for folder in sorted(wip.glob("*")):
-        record, stored = RunDir(folder).sweep_cell(), cached_evaluation(folder)
-        if record is not None and stored is not None:
-            cell = record["cell"]
-            result = EpisodeResults.from_json(stored, name=cell["id"])
-            measured = (stored["key"]["episodes"], stored["key"]["seed"])
-            teams.setdefault(cell["team"], {})[(cell["method"], cell["seed"])] = {**cell, "result": result, "on": measured}
-    order = {method: i for i, method in enumerate(spec["methods"])}  # the spec's method order, as evaluate.py's
-    entries = [e for cells in teams.values() if set(cells) == expected for e in cells.values()]
-    entries.sort(key=lambda e: (order[e["method"]], e["seed"]))
+    entries, measured = recorded_entries(sorted(wip.glob("*")), spec["methods"], spec["seeds"])
     if not entries:
         return []
-    measured = {e["on"] for e in entries}
-    if len(measured) > 1:
-        raise ValueError(f"{wip}: the cells were evaluated on different episodes or seeds: {sorted(measured)}")
-    _, text = paper_tables(entries, "markdown", titles=False)
-    rows = text.splitlines()
-    rows[0] += " paper MACD-RL steps |"
-    rows[1] += "---|"
-    rows[2:] = [f"{row} {PAPER['pp' + row.split('|')[1].strip()]} |" for row in rows[2:]]
-    episodes, seed = measured.pop()
+    paper = {team[2:]: steps for team, steps in PAPER.items() if team.startswith("pp")}
+    _, text = paper_tables(entries, "markdown", titles=False, columns={"paper MACD-RL steps": paper})
+    episodes, seed = measured
     return [
         "",
         "Teams whose cells have all ended, every method and seed, on the evaluation seeds (`python evaluate.py "
-        f"--sweep runs/sweeps/{wip.name}`; the episodes are kept in `models/wip/{wip.name}/<cell>/sweep_eval.json`): "
+        f"--sweep runs/sweeps/{wip.name}`; the episodes are kept in `{shown(wip)}/<cell>/sweep_eval.json`): "
         + how_measured(entries, episodes, seed),
         "",
-        *rows,
+        *text.splitlines(),
     ]
 
 
-def table2_lines(write_plot: bool) -> list[str]:
-    folders = cell_folders(WIP_TABLE2, NOBUDGET, "no budget")
+def shown(path: pathlib.Path) -> str:
+    return str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
+
+
+def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
+    folders = cell_folders(records, NOBUDGET, "no budget")
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     ended = {label: json.loads((f / "sweep_cell.json").read_text()) for label, f in folders.items()
              if (f / "sweep_cell.json").is_file()}  # fmt: skip
@@ -254,7 +242,7 @@ def table2_lines(write_plot: bool) -> list[str]:
         'episodes, "prey_choice"), MACD-RL, TRANSFER and no communication, three training seeds each, one chain '
         "per method and seed (3v1 from scratch, then each team from the one before), `predator_prey_<method>.yaml` "
         "and 600k steps a cell for every method, one thread, beside one other training run. 50 validation episodes "
-        "every 100k steps; the records are the committed `models/wip/table2_current/<cell>/evaluations.jsonl`; "
+        f"every 100k steps; the records are the committed `{shown(records)}/<cell>/evaluations.jsonl`; "
         "curves (steps to capture): `studies/records/table2_current.png`. The tables come when a team's cells have "
         "all ended (`python evaluate.py --sweep runs/sweeps/table2_current`). MACD-RL holds the kept fraction at "
         "0.5; its first 3v1 cell, run without a budget (kept every edge), is labelled superseded "
@@ -277,7 +265,7 @@ def table2_lines(write_plot: bool) -> list[str]:
                 f"| {label} | {chosen['file']} ({chosen['timesteps']:,} steps) "
                 f"| {chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} |"
             )
-    lines += evaluation_lines(WIP_TABLE2, SPEC_TABLE2)
+    lines += evaluation_lines(records, SPEC_TABLE2)
     if write_plot and curves:
         title = "table2_current: predator-prey against the evading prey, one chain per method and seed"
         plot(curves, ROOT / "studies" / "records" / "table2_current.png", title, metric="steps")
@@ -292,8 +280,9 @@ def main() -> None:
         score_start()
     write_plot = not args.check and not args.no_write
     publish("table1_current", table1_lines(write_plot), write=not args.no_write, check=args.check)
-    if WIP_TABLE2.is_dir():
-        publish("table2_current", table2_lines(write_plot), write=not args.no_write, check=args.check)
+    table2 = WIP_TABLE2 if WIP_TABLE2.is_dir() else RECORDS_TABLE2  # the records alone, once the chains ended
+    if table2.is_dir():
+        publish("table2_current", table2_lines(table2, write_plot), write=not args.no_write, check=args.check)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """train.py --sweep / --tune and evaluate.py --sweep: specs, dependencies, resume after a kill, the tables."""
 
+import hashlib
 import json
 import os
 import pathlib
@@ -234,6 +235,64 @@ def test_the_tables_mark_every_communicating_method_against_no_communication_whe
     assert not any(k.endswith("vs none") for k in without)
 
 
+def test_the_tables_take_more_columns_per_team_in_every_format():
+    from sb3_macd.evaluation import EpisodeResults
+
+    steps = np.arange(10.0, 20.0)
+    result = EpisodeResults("m", np.ones(10), steps, -steps / 100, np.ones(10), np.ones(10))
+    entries = [{"env": "predator_prey", "team": t, "method": "macd", "seed": 0, "result": result} for t in ("5v2", "3v1")]
+    columns = {"paper steps": {"3v1": "20.2"}, "minutes": {"3v1": "12", "5v2": "30"}}
+    payload, text = sweeps.paper_tables(entries, titles=False, columns=columns)
+    lines = text.splitlines()
+    assert lines[0].endswith("| paper steps | minutes |") and lines[1].count("---|") == lines[0].count(" | ") + 1
+    assert lines[2].startswith("| 3v1 |") and lines[2].endswith("| 20.2 | 12 |")
+    assert lines[3].startswith("| 5v2 |") and lines[3].endswith("| - | 30 |")  # a team the column does not give
+    assert payload["predator_prey"][1]["minutes"] == "30"
+    csv_text = sweeps.paper_tables(entries, "csv", columns=columns)[1]
+    assert csv_text.splitlines()[1].endswith(",paper steps,minutes") and csv_text.splitlines()[2].endswith(",20.2,12")
+
+
+def test_table2_tables_the_current_design_from_its_records(tmp_path, monkeypatch):
+    sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
+    import table2
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump({"name": "t2", "methods": ["macd", "transfer"], "seeds": [0, 1]}))
+    records = tmp_path / "records"
+    rng = np.random.default_rng(0)
+
+    def cell(team, method, seed, minutes, parent=None):
+        folder = records / f"pp{team}_{method}_s{seed}"
+        folder.mkdir(parents=True)
+        record = {"env": "predator_prey", "team": team, "method": method, "seed": seed, "id": folder.name,
+                  "depends_on": parent}  # fmt: skip
+        (folder / sweeps.DONE_FILE).write_text(json.dumps({"cell": record, "result": {"wall_time_min": minutes}}))
+        steps = rng.normal(15.0, 1.0, size=20).tolist()
+        episodes = {"success": [True] * 20, "steps": steps, "reward": [-s / 10 for s in steps],
+                    "messages": [1.0] * 20, "candidates": [2.0] * 20}  # fmt: skip
+        key = {"episodes": 20, "seed": 1_000_000, "model_sha256": hashlib.sha256(folder.name.encode()).hexdigest()}
+        (folder / "sweep_eval.json").write_text(json.dumps({"key": key, "episodes": episodes}))
+
+    assert "No team has ended" in table2.current_lines(records, spec)[0]
+    for method in ("macd", "transfer"):
+        for seed in (0, 1):
+            cell("3v1", method, seed, 10.0 + seed + (method == "transfer"))
+            cell("5v2", method, seed, 20.0, parent=f"pp3v1_{method}_s{seed}")
+    models = tmp_path / "models"
+    models.mkdir()
+    for team in ("3v1", "5v2"):  # seed 0's chosen models are shipped at 3v1; at 5v2 a TRANSFER zip differs
+        (models / f"predator_prey_{team}_macd.zip").write_bytes(f"pp{team}_macd_s0".encode())
+        (models / f"predator_prey_{team}_transfer.zip").write_bytes(b"pp3v1_transfer_s0" if team == "3v1" else b"x")
+    monkeypatch.setattr(table2, "shipped_model", lambda team, method: models / f"predator_prey_{team}_{method}.zip")
+    how, text = table2.current_lines(records, spec)
+    assert "Several seeds" in how and "20 episodes per model" in how
+    lines = text.splitlines()
+    assert lines[0].endswith("| minutes MACD-RL / TRANSFER (chain, mean over seeds) | shipped: seed 0's models |")
+    # 3v1: MACD-RL 10 and 11 minutes, TRANSFER 11 and 12; 5v2 adds 20 to each chain
+    assert lines[2].startswith("| 3v1 |") and lines[2].endswith("| 20.2 | 22.17 | 10 / 12 | yes |")
+    assert lines[3].startswith("| 5v2 |") and lines[3].endswith("| 31.12 | 34.25 | 30 / 32 | no |")
+
+
 def test_a_tiny_search_writes_a_config_train_py_reads(tmp_path):
     space = {
         "name": "tiny",
@@ -443,3 +502,9 @@ def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
     assert len(rows) == 1 and rows[0].startswith("| 3v1 | 100.0 ± 0.0 | 14.9")
     assert rows[0].rstrip(" |").endswith("| = + + | 20.2")
     assert "Several seeds" in " ".join(lines) and "20 episodes per model on the evaluation seeds 1000000" in " ".join(lines)
+    # cells measured on other episodes cannot share a table
+    stored = json.loads((tmp_path / "wip" / "pp3v1_macd_s1" / "sweep_eval.json").read_text())
+    stored["key"]["episodes"] = 30
+    (tmp_path / "wip" / "pp3v1_macd_s1" / "sweep_eval.json").write_text(json.dumps(stored))
+    with pytest.raises(ValueError, match="different episodes or seeds"):
+        chain_progress.evaluation_lines(tmp_path / "wip", spec)

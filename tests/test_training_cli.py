@@ -269,6 +269,12 @@ def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(ti
     for name in ("run.json", "config.yaml", "training.json", "evaluations.jsonl", "best_model.zip", "sweep_eval.json"):
         assert (dest / name).read_bytes() == (run.path / name).read_bytes(), name
     assert [p.name for p in (dest / "checkpoints").iterdir()] == [checkpoints[-1].name]
+    # kept for good once the models are shipped: the records, without a model or a checkpoint
+    records = tmp_path / "records" / "run"
+    keep_wip.keep(run, records, records_only=True)
+    assert sorted(p.name for p in records.iterdir()) == sorted(
+        ["run.json", "config.yaml", "training.json", "evaluations.jsonl", "best_model.json", "sweep_eval.json"]
+    )
 
 
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):

@@ -8,6 +8,12 @@ ran, and the newest checkpoint, which carries the model, optimizer, reward
 normaliser and run state), without TensorBoard logs or older checkpoints, and replaces what the destination held
 for those folders. A later session continues with ``cp -r <dest>/* runs/sweeps/<name>/`` and the sweep's own
 command (models/wip/README.md).
+
+``--records-only`` keeps an ended sweep's records for good, without any model or checkpoint (config, run and
+training records, evaluations, ``sweep_cell.json`` and ``sweep_eval.json``): what ``benchmarks/paper/table2.py``
+tables once the chains have ended and their models were shipped.
+
+    python tools/keep_wip.py runs/sweeps/table2_current benchmarks/paper/table2/current --records-only
 """
 
 from __future__ import annotations
@@ -25,18 +31,21 @@ from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import newest_checkpoint  # noqa: E402
 
 
-def keep(run: RunDir, dest: pathlib.Path) -> list[str]:
-    """Copy what continuing ``run`` needs into ``dest`` (emptied first); return the copied names."""
+def keep(run: RunDir, dest: pathlib.Path, records_only: bool = False) -> list[str]:
+    """Copy what continuing ``run`` needs into ``dest`` (emptied first), or with ``records_only`` its records alone;
+    return the copied names."""
     shutil.rmtree(dest, ignore_errors=True)
     dest.mkdir(parents=True)
-    files = [run.run_file, run.config_file, run.training_file, run.evaluations_file, run.best_model_file,
-             run.best_record_file, run.sweep_cell_file, run.chosen_model_file, run.sweep_eval_file,
-             run.model_file]  # fmt: skip
+    records = [run.run_file, run.config_file, run.training_file, run.evaluations_file, run.best_record_file,
+               run.sweep_cell_file, run.sweep_eval_file]  # fmt: skip
+    models = [] if records_only else [run.best_model_file, run.chosen_model_file, run.model_file]
     copied = []
-    for path in files:
+    for path in records + models:
         if path.is_file():
             shutil.copy2(path, dest / path.name)
             copied.append(path.name)
+    if records_only:
+        return copied
     newest = newest_checkpoint(run.path)
     if newest is not None and newest.parent == run.checkpoints_dir:
         (dest / run.checkpoints_dir.name).mkdir()
@@ -49,13 +58,14 @@ def main() -> None:
     parser = OneLineErrorParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sweep", type=pathlib.Path, help="a sweep's folder (runs/sweeps/<name>)")
     parser.add_argument("dest", type=pathlib.Path, help="where the run folders go (models/wip/<name>)")
+    parser.add_argument("--records-only", action="store_true", help="the records alone: no model, no checkpoint")
     args = parser.parse_args()
     folders = sorted(p for p in args.sweep.iterdir() if p.is_dir()) if args.sweep.is_dir() else []
     runs = [RunDir(p) for p in folders if RunDir(p).is_run()]
     if not runs:
         parser.error(f"{args.sweep} holds no run folder (a sweep's folder has one per cell, method and seed)")
     for run in runs:
-        print(run.path.name, ", ".join(keep(run, args.dest / run.path.name)))
+        print(run.path.name, ", ".join(keep(run, args.dest / run.path.name, args.records_only)))
 
 
 if __name__ == "__main__":

@@ -33,6 +33,8 @@ from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model  # noqa: E40
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 TEAMS = (6, 15, 20, 29)
 METHODS = ("macd", "transfer")
+PAPER_MACD, PAPER_TRANSFER = "paper MACD-RL success % / steps", "paper TRANSFER success % / steps"
+FULL_INFORMATION = "full information success % / steps"
 
 
 @functools.cache
@@ -82,7 +84,7 @@ def chain_start(episodes: int) -> tuple[list[dict], dict[int, str]]:
         result = evaluate(path, 6, episodes, method)
         entries.append({"env": "navigation", "team": "6", "method": method, "seed": 0, "result": result})
         minutes.append(f"{json.loads(path.with_suffix('.train.json').read_text())['wall_time_min']:.0f}")
-    return entries, {6: f" {' / '.join(minutes)} |"}
+    return entries, {6: " / ".join(minutes)}
 
 
 #: earlier chains whose models were replaced in models/, one folder each: README.md (what the chain was) and its
@@ -105,10 +107,10 @@ def archived_chains() -> list[str]:
                 result = EpisodeResults.from_json(json.loads(record.with_suffix(".eval.json").read_text())[0], method)
                 entries.append({"env": "navigation", "team": str(n), "method": method, "seed": 0, "result": result})
             train = [json.loads(r.with_suffix(".train.json").read_text())["wall_time_min"] for r in records]
-            minutes[n] = f" {' / '.join(f'{m:.0f}' for m in train)} |"
+            minutes[n] = " / ".join(f"{m:.0f}" for m in train)
         if entries:
             about = (folder / "README.md").read_text().strip()
-            sections += [about, table(entries, minutes, " minutes MACD-RL / TRANSFER |")]
+            sections += [about, table(entries, {MINUTES: minutes})]
     return sections
 
 
@@ -136,14 +138,13 @@ def other_sizes(episodes: int) -> str:
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
-def table(entries: list[dict], extra: dict[int, str], header_extra: str) -> str:
-    _, text = paper_tables(entries, "markdown", titles=False)
-    lines = text.splitlines()
-    lines[0] += header_extra
-    lines[1] += "---|" * header_extra.count("|")
-    for i, line in enumerate(lines[2:], start=2):
-        lines[i] += extra[int(line.split("|")[1])]
-    return "\n".join(lines)
+MINUTES = "minutes MACD-RL / TRANSFER"
+
+
+def table(entries: list[dict], columns: dict[str, dict[int, str]]) -> str:
+    """The paper's layout of ``entries``, with more columns: header -> {N: text}."""
+    by_team = {header: {str(n): text for n, text in values.items()} for header, values in columns.items()}
+    return paper_tables(entries, "markdown", titles=False, columns=by_team)[1]
 
 
 def main() -> None:
@@ -152,7 +153,9 @@ def main() -> None:
     parser.add_argument("--wip", type=pathlib.Path, help="a table1 sweep folder: its newest checkpoints stand in")
     args = parser.parse_args()
 
-    trained, zero_shot, extra_trained, extra_zero = [], [], {}, {}
+    trained, zero_shot = [], []
+    paper_columns: dict[str, dict[int, str]] = {PAPER_MACD: {}, PAPER_TRANSFER: {}, FULL_INFORMATION: {}}
+    model_columns: dict[str, dict[int, str]] = {"model MACD-RL / TRANSFER": {}, MINUTES: {}}
     for n in TEAMS:
         horizon = min(range(1, 6), key=lambda h: (-(r := oracle_run(n, 300, VALIDATION_SEED, h))["success"], r["steps"]))
         oracle = oracle_run(n, args.episodes, EVAL_SEED, horizon)
@@ -172,13 +175,12 @@ def main() -> None:
         if silent.is_file():
             result = evaluate(silent, n, args.episodes, "none")
             trained.append({"env": "navigation", "team": str(n), "method": "none", "seed": 0, "result": result})
-        paper = f" {pm} / {ps} | {tm} / {ts} | {oracle['success']:.0f} / {oracle['steps']:.2f} |"
-        extra_trained[n] = paper + f" {' / '.join(what)} | {' / '.join(minutes)} |"
-        extra_zero[n] = paper
+        paper_columns[PAPER_MACD][n], paper_columns[PAPER_TRANSFER][n] = f"{pm} / {ps}", f"{tm} / {ts}"
+        paper_columns[FULL_INFORMATION][n] = f"{oracle['success']:.0f} / {oracle['steps']:.2f}"
+        model_columns["model MACD-RL / TRANSFER"][n], model_columns[MINUTES][n] = " / ".join(what), " / ".join(minutes)
         print(f"N={n}: {what}")
     start, extra_start = chain_start(args.episodes)
     others = other_sizes(args.episodes)
-    paper_cols = " paper MACD-RL success % / steps | paper TRANSFER success % / steps | full information success % / steps |"
     how = (
         f"{args.episodes} episodes per model on the evaluation seeds {EVAL_SEED:,} + k, acting deterministically; "
         "Welch's t-test (5%) against TRANSFER, order success/steps/reward (`+` better, `=` no significant "
@@ -202,15 +204,13 @@ def main() -> None:
             "episodes; minutes include every earlier stage of the chain. No communication (`none`: the same "
             "network, self-loops only, the same config, budget and rule) where it is shipped, marked against "
             "TRANSFER and marking the others against it; its model and minutes are not in the last two columns.",
-            table(trained, extra_trained, paper_cols + " model MACD-RL / TRANSFER | minutes MACD-RL / TRANSFER |")
-            if trained
-            else "(no model yet)",
+            table(trained, {**paper_columns, **model_columns}) if trained else "(no model yet)",
             "**The shipped N=6 models zero-shot at each N** (the first design's: `studies/team_size_transfer.py`).",
-            table(zero_shot, extra_zero, paper_cols),
+            table(zero_shot, paper_columns),
             *archived_chains(),
             "**That chain's N=6 start** (`models/wip/n6_r2/`: the recipe study's recipe, stage 1 at most 30 "
             "minutes, stage 2 3.5M steps; not shipped: worse than the first design's N=6 models on validation).",
-            table(start, extra_start, " minutes MACD-RL / TRANSFER |") if start else "(not trained)",
+            table(start, {MINUTES: extra_start}) if start else "(not trained)",
         ]
         + (
             [

@@ -57,6 +57,7 @@ from sb3_macd.sweeps.tables import (
     how_measured,
     paper_tables,
     read_cells,
+    recorded_entries,
     sweep_curves_plot,
     sweep_tables,
 )
@@ -65,6 +66,6 @@ from sb3_macd.sweeps.trial import finished_record, newest_checkpoint, run_cell
 __all__ = [
     "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params",
     "cached_evaluation", "evaluate_cell", "finished_record", "how_measured", "load_search", "load_searches",
-    "load_sweep", "newest_checkpoint", "paper_tables", "read_cells", "read_yaml", "ready_cells",
+    "load_sweep", "newest_checkpoint", "paper_tables", "read_cells", "read_yaml", "ready_cells", "recorded_entries",
     "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_tables", "team_label",
 ]  # fmt: skip

@@ -8,6 +8,7 @@ import io
 import json
 import os
 import pathlib
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -77,6 +78,36 @@ def sweep_tables(root: str | os.PathLike, episodes: int = 100, seed: int | None 
     return text + f"\n\n{how}" + (f"\nNot finished (left out): {', '.join(missing)}." if missing else "")
 
 
+def recorded_entries(
+    folders: Iterable[str | os.PathLike], methods: list[str], seeds: list[int]
+) -> tuple[list[dict[str, Any]], tuple[int, int] | None]:
+    """The evaluation-seed episodes stored in ended cells' folders (``sweep_cell.json`` and the ``sweep_eval.json``
+    of :func:`evaluate_cell`) as :func:`paper_tables` entries, for the teams whose cells have all ended for every
+    one of ``methods`` and ``seeds`` (a team with a cell missing is left out, so no row mixes seeds), sorted by
+    ``methods``' order (each with its ``folder`` and the evaluated model's ``model_sha256``); and the (episodes, seed)
+    they were measured on.
+
+    :raises ValueError: when the cells were evaluated on different episodes or seeds
+    """
+    expected = {(method, seed) for method in methods for seed in seeds}
+    teams: dict[tuple[str, str], dict] = {}
+    for folder in folders:
+        record, stored = RunDir(folder).sweep_cell(), cached_evaluation(folder)
+        if record is not None and stored is not None:
+            cell = record["cell"]
+            result = EpisodeResults.from_json(stored, name=cell["id"])
+            measured = (stored["key"]["episodes"], stored["key"]["seed"])
+            entry = {**cell, "result": result, "on": measured, "folder": pathlib.Path(folder),
+                     "model_sha256": stored["key"]["model_sha256"]}  # fmt: skip
+            teams.setdefault((cell["env"], cell["team"]), {})[(cell["method"], cell["seed"])] = entry
+    entries = [e for cells in teams.values() if set(cells) == expected for e in cells.values()]
+    entries.sort(key=lambda e: (methods.index(e["method"]), e["seed"]))
+    measured_on = {e.pop("on") for e in entries}
+    if len(measured_on) > 1:
+        raise ValueError(f"the cells were evaluated on different episodes or seeds: {sorted(measured_on)}")
+    return entries, (measured_on.pop() if measured_on else None)
+
+
 def how_measured(entries: list[dict[str, Any]], episodes: int, seed: int) -> str:
     """How the tables of ``entries`` (see :func:`paper_tables`) were measured, in one paragraph."""
     seeds: dict[tuple[str, str, str], set] = {}
@@ -96,7 +127,12 @@ def how_measured(entries: list[dict[str, Any]], episodes: int, seed: int) -> str
     )
 
 
-def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: bool = True) -> tuple[dict, str]:
+def paper_tables(
+    entries: list[dict[str, Any]],
+    fmt: str = "markdown",
+    titles: bool = True,
+    columns: Mapping[str, Mapping[str, str]] | None = None,
+) -> tuple[dict, str]:
     """The paper's layout from evaluated models: one table per scenario, one row per team size; per method the
     success (%), steps, reward and messages per agent per step, and Welch marks of each method against TRANSFER
     (and of each communicating method against ``none``, no communication, when it ran).
@@ -104,9 +140,12 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
     :param entries: dicts with ``env``, ``team``, ``method``, ``seed`` and ``result`` (an ``EpisodeResults``).
         Several seeds of a cell give the mean +- std over seeds of the per-seed means, and the t-test runs over
         the pooled episodes of all seeds.
+    :param columns: more columns after the marks, in order: header -> {team: text} (``-`` for a team not given),
+        e.g. the paper's numbers beside each row
     :return: the rows per scenario (JSON-ready) and the tables as text (markdown or CSV)
     """
 
+    columns = columns or {}
     groups: dict[tuple[str, str, str], list] = {}
     for e in entries:
         groups.setdefault((e["env"], e["team"], e["method"]), []).append(e["result"])
@@ -115,10 +154,11 @@ def paper_tables(entries: list[dict[str, Any]], fmt: str = "markdown", titles: b
     for env in TABLES:
         teams = sorted({e["team"] for e in entries if e["env"] == env}, key=scenario_class(env).team_order)
         if teams:
-            payload[env] = [_table_row(team, {m: groups.get((env, team, m), []) for m in methods}) for team in teams]
+            rows = [_table_row(team, {m: groups.get((env, team, m), []) for m in methods}) for team in teams]
+            payload[env] = [{**row, **{h: by_team.get(row["team"], "-") for h, by_team in columns.items()}} for row in rows]
     if fmt == "csv":
         return payload, "".join(_csv_table(env, rows) for env, rows in payload.items())
-    return payload, "\n\n".join(_markdown_table(env, rows, methods, titles) for env, rows in payload.items())
+    return payload, "\n\n".join(_markdown_table(env, rows, methods, titles, list(columns)) for env, rows in payload.items())
 
 
 COLUMNS = ("success", "steps", "reward", "messages")
@@ -158,14 +198,14 @@ def _csv_table(env: str, rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], titles: bool) -> str:
+def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], titles: bool, extra: list[str]) -> str:
     header = list(dict.fromkeys(k for row in rows for k in row))
     shown = ["N" if env == "navigation" else "predators v preys"]
     for method in methods:
         label = LABELS.get(method, method)
         shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
     marks = [k for k in header if k.endswith((f" vs {BASELINE}", f" vs {NO_COMMUNICATION}"))]
-    shown += [" vs ".join(LABELS.get(name, name) for name in k.split(" vs ")) for k in marks]
+    shown += [" vs ".join(LABELS.get(name, name) for name in k.split(" vs ")) for k in marks] + extra
     lines = [f"**{TABLES[env]}**", ""] if titles else []
     lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
     for row in rows:
@@ -176,7 +216,7 @@ def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], ti
                 digits = {"success": 1, "reward": 3}.get(metric, 2)
                 text = "-" if value is None else f"{value:.{digits}f}"
                 cells_out.append(text + (f" ± {std:.{digits}f}" if std is not None else ""))
-        cells_out += [row.get(k, "") for k in marks]
+        cells_out += [row.get(k, "") for k in marks] + [row[k] for k in extra]
         lines.append("| " + " | ".join(cells_out) + " |")
     return "\n".join(lines)
 
