@@ -44,25 +44,41 @@ LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER", "none": "no communication"}
 
 
 class CoverageTrace:
-    """Collects the covered-landmark count of every counted episode, step by step, as ``run_episodes`` or the
-    scripted ``drive`` call it (``callback(env_or_scenario, running)``); batches are numbered as they appear."""
+    """Collects the covered-landmark count and each agent's matched distance of every counted episode, step by
+    step, as ``run_episodes`` or the scripted ``drive`` call it (``callback(env_or_scenario, running)``); batches
+    are numbered as they appear."""
 
     def __init__(self) -> None:
         self.batches: dict[int, list[np.ndarray]] = {}  # id of the env -> covered counts per step, (B,) each
+        self.matched: dict[int, list[np.ndarray]] = {}  # id of the env -> matched distances per step, (B, N) each
 
     def __call__(self, env, running: np.ndarray) -> None:
         scenario = getattr(env, "scenario", env)
         counts = np.rint(scenario.coverage * scenario.n_agents).astype(int)
         self.batches.setdefault(id(env), []).append(np.where(running, counts, -1))
+        distances = scenario.matched_distances()
+        self.matched.setdefault(id(env), []).append(np.where(running[:, None], distances, np.nan))
 
     def counts(self) -> np.ndarray:
         """``(E, T)``: covered landmarks after each step of each episode; -1 once it has ended."""
         return np.concatenate([np.stack(steps, axis=1) for steps in self.batches.values()])
 
+    def distances(self) -> np.ndarray:
+        """``(E, T, N)``: each agent's distance to its landmark in the optimal matching after each step; NaN once
+        the episode has ended."""
+        return np.concatenate([np.stack(steps, axis=1) for steps in self.matched.values()])
 
-def trace_record(name: str, kind: str, counts: np.ndarray, n_agents: int, max_steps: int, model: str | None) -> dict:
+
+#: the matched-distance bands of the section's second table: below 0.1 (covered), 0.1-0.2, 0.2-0.5, above
+BANDS = (0.1, 0.2, 0.5)
+
+
+def trace_record(
+    name: str, kind: str, counts: np.ndarray, n_agents: int, max_steps: int, model: str | None, distances: np.ndarray
+) -> dict:
     """One controller's record from its trace: success and steps per episode (an episode ends when every
-    landmark is covered, or at ``max_steps``), first steps to ``k`` covered, mean covered fraction per step."""
+    landmark is covered, or at ``max_steps``), first steps to ``k`` covered, mean covered fraction per step, and
+    per step the share of the running episodes' agents in each band of matched distance (``BANDS``)."""
     steps = (counts >= 0).sum(axis=1)
     success = counts[np.arange(len(steps)), steps - 1] == n_agents
     reached = counts[:, :, None] >= np.arange(1, n_agents + 1)  # (E, T, N)
@@ -77,7 +93,20 @@ def trace_record(name: str, kind: str, counts: np.ndarray, n_agents: int, max_st
         "steps": steps.tolist(),
         "first_reach": first_reach.tolist(),
         "covered_fraction": [round(float(x), 5) for x in covered.mean(axis=0)],
+        "distance_bands": [_bands(distances[:, t]) for t in range(distances.shape[1])],
+        "mean_matched": [
+            round(float(np.nanmean(d)), 4) if (~np.isnan(d)).any() else None for d in np.moveaxis(distances, 1, 0)
+        ],
     }
+
+
+def _bands(distances: np.ndarray) -> list[float] | None:
+    """The share of the running agents (not NaN) below ``BANDS[0]``, in each band after it, and above the last."""
+    d = distances[~np.isnan(distances)]
+    if not d.size:
+        return None
+    edges = np.digitize(d, BANDS)  # 0: below 0.1, ..., len(BANDS): above the last
+    return [round(float(x), 4) for x in np.bincount(edges, minlength=len(BANDS) + 1) / d.size]
 
 
 def score(team: int, episodes: int) -> None:
@@ -95,13 +124,13 @@ def score(team: int, episodes: int) -> None:
     trace = CoverageTrace()
     oracle.run(team, episodes, VALIDATION_SEED, horizon, trace)
     name = f"full information (horizon {horizon})"
-    controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None))
+    controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None, trace.distances()))
     h, explore = slot_controller.choose(team)
     for k, label in ((None, "every entity in range"), (4, "4 slots per kind")):
         trace = CoverageTrace()
         slot_controller.run(team, episodes, VALIDATION_SEED, k, h, explore, trace)
         name = f"decentralised, no communication, {label} (horizon {h}, {explore})"
-        controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None))
+        controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None, trace.distances()))
         print(name, flush=True)
     shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
     models = [(f"shipped, {model_design(p)} design, {LABEL[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
@@ -113,7 +142,8 @@ def score(team: int, episodes: int) -> None:
         model, env_name, env_kwargs = load_saved_model(path)
         trace = CoverageTrace()
         result = run_episodes(model, env_name, env_kwargs, episodes, VALIDATION_SEED, name=name, callback=trace)
-        record = trace_record(name, "learned", trace.counts(), team, max_steps, str(path.relative_to(ROOT)))
+        model_name = str(path.relative_to(ROOT))
+        record = trace_record(name, "learned", trace.counts(), team, max_steps, model_name, trace.distances())
         assert record["steps"] == result.steps.tolist() and record["success"] == result.success.tolist()
         controllers.append(record)
         print(name, f"{100 * result.success.mean():.1f}% / {result.steps.mean():.2f}", flush=True)
@@ -156,6 +186,7 @@ def section(record: dict) -> list[str]:
             f"| {c['name']} | {100 * success.mean():.1f} | {steps.mean():.2f} | "
             f"{100 * covered[9]:.0f} / {100 * covered[19]:.0f} / {100 * covered[29]:.0f} | {reach} | {endgame} |"
         )
+    lines += _band_lines(record)
     reading = [_split(c, n) for c in record["controllers"] if c["kind"] == "learned" or "every entity" in c["name"]]
     if reading:
         lines += [
@@ -164,6 +195,36 @@ def section(record: dict) -> list[str]:
             f"from there to all {n} (means over successful episodes; each failure counts the full 50 steps in the "
             "table's mean): " + "; ".join(reading) + ".",
         ]
+    return lines
+
+
+#: the steps at which the second table shows where the agents are
+BAND_STEPS = (5, 10, 20)
+
+
+def _band_lines(record: dict) -> list[str]:
+    """Where the agents are at a few steps: the share of the running episodes' agents in each band of matched
+    distance, and their mean matched distance (records scored before the bands were kept have none)."""
+    controllers = [c for c in record["controllers"] if "distance_bands" in c]
+    if not controllers:
+        return []
+    names = ["below 0.1 (covered)"] + [f"{a}-{b}" for a, b in zip(BANDS, BANDS[1:])] + [f"above {BANDS[-1]}"]
+    lines = [
+        "",
+        "Where the agents are: at steps " + ", ".join(map(str, BAND_STEPS)) + ", over the agents of the episodes "
+        "still running then, the share (%) whose distance to their landmark in the optimal matching is "
+        + " / ".join(names)
+        + ", and their mean matched distance.",
+        "",
+        "| controller | " + " | ".join(f"step {t}: % per band; mean" for t in BAND_STEPS) + " |",
+        "|---|" + "---|" * len(BAND_STEPS),
+    ]
+    for c in controllers:
+        cells = []
+        for t in BAND_STEPS:
+            bands, mean = c["distance_bands"][t - 1], c["mean_matched"][t - 1]
+            cells.append("-" if bands is None else " / ".join(f"{100 * x:.0f}" for x in bands) + f"; {mean:.3f}")
+        lines.append(f"| {c['name']} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -457,22 +457,32 @@ def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings
 def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the_counts():
     study = load_script("studies/coverage_time.py")
 
-    class Scenario:  # what the callback reads: the step's covered fraction per env
+    class Scenario:  # what the callback reads: the step's covered fraction per env and matched distances
         n_agents = 3
         coverage = np.zeros(2)
+        distances = np.zeros((2, 3))
+
+        def matched_distances(self):
+            return self.distances
 
     trace, scenario = study.CoverageTrace(), Scenario()
     episode_0 = [1, 1, 3]  # every landmark covered at step 3: a success, the episode ends
     episode_1 = [0, 2, 1, 2]  # 4 steps of a 4-step horizon, never all covered
     for t in range(4):
         scenario.coverage = np.array([episode_0[min(t, 2)], episode_1[t]]) / 3
+        scenario.distances = np.array([[0.05, 0.15, 0.3], [0.6, 0.6, 0.05 + t]])
         trace(scenario, np.array([t < 3, True]))
-    record = study.trace_record("c", "scripted", trace.counts(), n_agents=3, max_steps=4, model=None)
+    record = study.trace_record("c", "scripted", trace.counts(), 3, 4, None, trace.distances())
     assert record["success"] == [True, False] and record["steps"] == [3, 4]
     assert record["first_reach"] == [[1, 3, 3], [2, 2, -1]]  # steps to 1, 2, 3 covered; -1: never
     # step 4: episode 0 has ended with every landmark covered (1.0), episode 1 covers 2 of 3
     expected = [(1 / 3 + 0) / 2, (1 / 3 + 2 / 3) / 2, (1 + 1 / 3) / 2, (1 + 2 / 3) / 2]
     assert record["covered_fraction"] == pytest.approx(expected, abs=1e-5)
+    # step 1: six running agents, at 0.05, 0.15, 0.3 and 0.6, 0.6, 0.05; step 4: episode 1's three alone
+    assert record["distance_bands"][0] == pytest.approx([2 / 6, 1 / 6, 1 / 6, 2 / 6], abs=1e-4)
+    assert record["distance_bands"][3] == pytest.approx([0, 0, 0, 1], abs=1e-4)
+    assert record["mean_matched"][0] == pytest.approx((0.05 + 0.15 + 0.3 + 0.6 + 0.6 + 0.05) / 6, abs=1e-4)
+    assert record["mean_matched"][3] == pytest.approx((0.6 + 0.6 + 3.05) / 3, abs=1e-4)
 
 
 def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):

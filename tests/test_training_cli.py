@@ -306,20 +306,25 @@ def test_success_bonus_is_added_only_on_successful_episode_ends():
     assert rewards[1] < 0
 
 
-def test_coverage_bonus_adds_the_covered_fraction_every_step():
+def test_coverage_bonus_credits_each_agent_whose_landmark_is_covered():
     from sb3_macd import make_vec_env
+    from sb3_macd.buffers import per_agent_rewards
     from sb3_macd.training.shaping import shaped
 
     venv = make_vec_env("navigation", 1, seed=0, n_agents=2)
     env = shaped(venv, success_bonus=0.0, coverage_bonus=2.0)  # what training wraps
     env.reset()
     world = venv.scenario.world
-    world.pos[0, 0] = world.pos[0, 2]  # agent 0 on landmark 0, agent 1 far from landmark 1
-    world.pos[0, 1] = world.pos[0, 3] + 0.7
+    world.pos[0, 1] = world.pos[0, 2]  # agent 1 on landmark 0, agent 0 far from landmark 1
+    world.pos[0, 0] = world.pos[0, 3] + 0.7
     venv.scenario._geometry.clear()
-    _, rewards, _, _ = env.step(np.zeros((1, 2), dtype=int))
+    _, rewards, _, infos = env.step(np.zeros((1, 2), dtype=int))
     matched = venv.scenario.matched_distances()[0]
-    assert rewards[0] == pytest.approx(-matched.mean() + 2.0 * 0.5, abs=1e-5)
+    assert matched[1] < 0.1 < matched[0]
+    assert rewards[0] == pytest.approx(-matched.mean() + 2.0 * 0.5, abs=1e-5)  # the team's: its mean
+    # each agent's own credit, as MACDPPO reads it: the shared distance term plus its own bonus
+    agents = per_agent_rewards(rewards, infos, 2)[0]
+    assert agents == pytest.approx([-matched.mean(), -matched.mean() + 2.0], abs=1e-5)
     with pytest.raises(ValueError, match="navigation only"):
         TrainConfig(env="predator_prey", coverage_bonus=1.0)
 

@@ -126,7 +126,9 @@ class Navigation(Scenario):
         matched = self.matched_distances()
         reward = -matched.mean(axis=1)
         covered = matched < self.success_distance
-        #: fraction of landmarks covered after the last step, per env (read by training-time reward shaping)
+        #: after the last step, per env and agent (in agent order): whether the agent's landmark in the optimal
+        #: matching is covered; and the fraction covered per env (both read by training-time reward shaping)
+        self.covered = covered
         self.coverage = covered.mean(axis=1)
         success = covered.all(axis=1)
         if self.reward == "matched":

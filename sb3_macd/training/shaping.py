@@ -31,7 +31,9 @@ class SuccessBonus(VecEnvWrapper):
 
 
 class CoverageBonus(VecEnvWrapper):
-    """Navigation: adds ``bonus`` times the fraction of landmarks covered (within 0.1) after every step."""
+    """Navigation: after every step, ``bonus`` to each agent whose landmark in the optimal matching is covered
+    (within 0.1): to its own reward (``info["agent_reward"]``, what MACDPPO's per-agent credit reads), so the
+    team's reward (what SB3 sees, their mean) gains ``bonus`` times the fraction of landmarks covered."""
 
     def __init__(self, venv: Any, bonus: float) -> None:
         super().__init__(venv)
@@ -42,8 +44,11 @@ class CoverageBonus(VecEnvWrapper):
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
-        coverage = self.venv.unwrapped.scenario.coverage
-        return obs, rewards + self.bonus * coverage.astype(rewards.dtype), dones, infos
+        covered = self.bonus * self.venv.unwrapped.scenario.covered
+        for info, own in zip(infos, covered):
+            if "agent_reward" in info:
+                info["agent_reward"] = info["agent_reward"] + own
+        return obs, rewards + covered.mean(axis=1).astype(rewards.dtype), dones, infos
 
 
 def shaped(venv: Any, success_bonus: float, coverage_bonus: float) -> Any:
