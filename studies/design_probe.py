@@ -44,11 +44,16 @@ PROBES = {
     "observation design (the current design's for entity sets, the shipped first-design one for 4 slots); one cell "
     "at a time beside the Table I chain's run, and `sets_team_macd` also beside a CI run for most of its 20 minutes "
     "(hence its 207 env-steps/s): compare it at the same steps, not the same minutes",
+    "precision_n15": "navigation N=15 from the shipped current-design N=15 models, the package's second-stage config at "
+    "N=15 for 300k steps (its learning rate decaying from 3e-4 over them), with and without `coverage_bonus` 0.5 (each "
+    "agent 0.5 a step while its landmark in the optimal matching is covered): the shipped models stop 0.1-0.2 from "
+    'their landmark far more often than the scripted controller (RESULTS "coverage_time"); 50 validation episodes '
+    "every 50k steps; each method's two cells side by side",
 }
 #: how a probe's cells shared the machine (default: two cells side by side)
 SHARING = {"design_n15_alone": "each cell beside one other training run"}
 THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5,
-             "design_n15_alone": 0.5}  # fmt: skip
+             "design_n15_alone": 0.5, "precision_n15": 0.95}  # fmt: skip
 
 
 def describe(config: dict) -> str:
@@ -60,7 +65,12 @@ def describe(config: dict) -> str:
     if env.get("reward") == "matched":
         credit += ", each agent's own matched distance as reward"
     epochs = config.get("algo_kwargs", {}).get("n_epochs", 4)
-    return f"{config['method']}: {seen}; {credit}" + (f"; {epochs} epochs" if epochs != 4 else "")
+    bonus = config.get("coverage_bonus")
+    return (
+        f"{config['method']}: {seen}; {credit}"
+        + (f"; {epochs} epochs" if epochs != 4 else "")
+        + (f"; coverage bonus {bonus} per covered agent" if bonus else "")
+    )
 
 
 def cell_rows(probe: str) -> list[dict]:
@@ -159,13 +169,14 @@ def side_by_side(rows: list[dict]) -> list[str]:
     common = set.intersection(*({e["timesteps"] for e in r["evals"]} for r in rows))
     steps = max(common) if common else min(max(e["timesteps"] for e in r["evals"]) for r in rows)
     minutes = min(r["evals"][-1]["wall_time_min"] for r in rows) * 1.02  # time limits end within a few seconds
-    out = [f"At the same env-steps ({steps:,}) and the same minutes ({minutes:.1f}), success / reward:", ""]
+    out = [f"At the same env-steps ({steps:,}) and the same minutes ({minutes:.1f}), success / steps / reward:", ""]
     out += ["| cell | at the same steps | at the same minutes |", "|---|---|---|"]
     for r in rows:
         at_steps = [e for e in r["evals"] if e["timesteps"] <= steps]
         at_minutes = [e for e in r["evals"] if e["wall_time_min"] <= minutes]
         cells = [
-            f"{100 * e['success']:.0f}% / {e['reward']:.3f} ({e['timesteps']:,} steps, {e['wall_time_min']:.1f} min)"
+            f"{100 * e['success']:.0f}% / {e['steps']:.1f} / {e['reward']:.3f} ({e['timesteps']:,} steps, "
+            f"{e['wall_time_min']:.1f} min)"
             if (e := max(found, key=lambda x: x["timesteps"], default=None))
             else "no evaluation yet"
             for found in (at_steps, at_minutes)
@@ -184,7 +195,8 @@ def main() -> None:
         "The current design changes two things against the first: every entity within detection range is observed",
         "(32 slots per kind, read by a set encoder that also reads the nearest 4 of each kind in detail) instead of",
         "the nearest 4 agents and 4 landmarks, and each agent gets its own value, GAE and ratio instead of one",
-        "pooled team value and the joint ratio. Each probe trains one cell per combination from scratch.",
+        "pooled team value and the joint ratio. Each probe trains one cell per combination, from scratch or",
+        "warm-started as it says.",
         "",
     ]
     for probe in PROBES:

@@ -325,8 +325,16 @@ def test_coverage_bonus_credits_each_agent_whose_landmark_is_covered():
     # each agent's own credit, as MACDPPO reads it: the shared distance term plus its own bonus
     agents = per_agent_rewards(rewards, infos, 2)[0]
     assert agents == pytest.approx([-matched.mean(), -matched.mean() + 2.0], abs=1e-5)
-    with pytest.raises(ValueError, match="navigation only"):
-        TrainConfig(env="predator_prey", coverage_bonus=1.0)
+    # the penalty: minus 3 to the agent whose landmark is not covered, nothing to the one on its landmark
+    env = shaped(venv, success_bonus=0.0, coverage_bonus=0.0, uncovered_penalty=3.0)
+    _, rewards, _, infos = env.step(np.zeros((1, 2), dtype=int))
+    matched = venv.scenario.matched_distances()[0]
+    assert matched[1] < 0.1 < matched[0]
+    assert rewards[0] == pytest.approx(-matched.mean() - 3.0 * 0.5, abs=1e-5)
+    assert per_agent_rewards(rewards, infos, 2)[0] == pytest.approx([-matched.mean() - 3.0, -matched.mean()], abs=1e-5)
+    for name in ("coverage_bonus", "uncovered_penalty"):
+        with pytest.raises(ValueError, match=f"{name} applies to navigation only"):
+            TrainConfig(env="predator_prey", **{name: 1.0})
 
 
 #: configs kept with results: the paper tables' models and the studies' records

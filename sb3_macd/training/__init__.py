@@ -53,10 +53,10 @@ from sb3_macd.training.models import (
     warm_start,
 )
 from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, run_stage, train, training_env
-from sb3_macd.training.shaping import CoverageBonus, SuccessBonus
+from sb3_macd.training.shaping import CoverageShaping, SuccessBonus
 
 __all__ = [
-    "CONFIG_DIR", "CoverageBonus", "MERGED", "METHODS", "PeriodicCheckpoint", "SETTINGS", "StopOnRequest",
+    "CONFIG_DIR", "CoverageShaping", "MERGED", "METHODS", "PeriodicCheckpoint", "SETTINGS", "StopOnRequest",
     "SuccessBonus", "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainConfig", "TrainingInterrupted", "VALIDATION_SEED",
     "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
     "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",

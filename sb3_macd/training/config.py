@@ -27,7 +27,7 @@ TEAM_SIZE_KEY = {name: cls.team_key for name, cls in SCENARIOS.items()}
 #: settings that are mappings: an override merges into them instead of replacing them
 MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
 _WHOLE = ("seed", "n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "torch_threads")
-_REAL = ("curriculum_threshold", "success_bonus", "coverage_bonus")
+_REAL = ("curriculum_threshold", "success_bonus", "coverage_bonus", "uncovered_penalty")
 _REAL_OR_NONE = ("stop_success", "max_minutes")
 
 
@@ -65,8 +65,11 @@ class TrainConfig:
     normalize_reward: bool = True
     #: training-only bonus added to the team reward when an episode succeeds (evaluation never sees it)
     success_bonus: float = 0.0
-    #: training-only, navigation: this times the fraction of landmarks covered (< 0.1) added every step
+    #: training-only, navigation, every step: each agent gets ``coverage_bonus`` while its landmark in the optimal
+    #: matching is covered (< 0.1), minus ``uncovered_penalty`` while it is not (training.shaping.CoverageShaping;
+    #: the bonus also pays for not ending an episode, the penalty for ending it)
     coverage_bonus: float = 0.0
+    uncovered_penalty: float = 0.0
     torch_threads: int = 2
 
     def __post_init__(self) -> None:
@@ -168,8 +171,9 @@ class TrainConfig:
         if self.max_minutes is not None and not self.max_minutes > 0:
             raise ValueError(f"max_minutes must be > 0, got {self.max_minutes}")
         check_training_seed(self.seed, self.n_envs)
-        if self.coverage_bonus and self.env != "navigation":
-            raise ValueError("coverage_bonus applies to navigation only")
+        for name in ("coverage_bonus", "uncovered_penalty"):
+            if getattr(self, name) and self.env != "navigation":
+                raise ValueError(f"{name} applies to navigation only")
         if self.curriculum is not None:
             self.curriculum = _team_sizes(self.curriculum)
 

@@ -51,7 +51,7 @@ def training_env(config: TrainConfig, env_kwargs: dict[str, Any], reward_stats: 
     running mean-std to continue from)."""
     env = make_vec_env(config.env, config.n_envs, seed=config.seed, **env_kwargs)
     env = VecMonitor(env, info_keywords=("is_success",))
-    env = shaped(env, config.success_bonus, config.coverage_bonus)
+    env = shaped(env, config.success_bonus, config.coverage_bonus, config.uncovered_penalty)
     if not config.normalize_reward:
         return env
     env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(config.algo_kwargs.get("gamma", 0.99)))
