@@ -130,6 +130,21 @@ def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_
     assert len(json.loads((cell.run_dir / "training.json").read_text())["segments"]) == 2
 
 
+def test_a_setting_added_to_the_package_at_its_default_leaves_finished_cells_finished(tmp_path):
+    """A finished cell's record predates a setting the package added since (its config does not name it): at
+    its default the cell is not retrained; set to anything else, or a recorded setting changed, it is."""
+    cell = tiny_cell(tmp_path, 256)
+    cell.run_dir.mkdir(parents=True)
+    recorded = json.loads(json.dumps(sweeps.trial.comparable(cell.config)))
+    del recorded["uncovered_penalty"]  # as the records written before that setting existed
+    (cell.run_dir / sweeps.DONE_FILE).write_text(json.dumps({"config": recorded}))
+    assert sweeps.finished_record(cell) is not None
+    cell.config = cell.config.override({"uncovered_penalty": 0.5})
+    assert sweeps.finished_record(cell) is None
+    cell.config = cell.config.override({"uncovered_penalty": 0.0, "success_bonus": 1.0})
+    assert sweeps.finished_record(cell) is None
+
+
 def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / sweeps.FAILED_FILE).write_text(json.dumps({"error": "ValueError: boom"}))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import pathlib
 import shutil
@@ -32,14 +33,19 @@ def comparable(config: TrainConfig) -> dict[str, Any]:
     return {k: v for k, v in config.to_dict().items() if k != "torch_threads"}
 
 
+#: every setting's default: a setting the package gained after a cell finished, left at its default, is no change
+DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
+
+
 def finished_record(cell: Cell) -> dict[str, Any] | None:
-    """The cell's result when it finished with the config it has now (else None: it must (re)train)."""
+    """The cell's result when it finished with the config it has now (else None: it must (re)train). Settings
+    its record does not name count as unchanged at their default (they were added to the package since)."""
     record = RunDir(cell.run_dir).sweep_cell()
-    if record is None:
+    if record is None or not isinstance(record.get("config"), dict):
         return None
-    if record.get("config") != json.loads(json.dumps(comparable(cell.config))):
-        return None
-    return record
+    recorded, now = record["config"], json.loads(json.dumps(comparable(cell.config)))
+    now = {k: v for k, v in now.items() if k in recorded or k not in DEFAULTS or v != DEFAULTS[k]}
+    return record if recorded == now else None
 
 
 def wait_for(dependency: pathlib.Path, poll: float = 2.0) -> pathlib.Path:
