@@ -19,6 +19,7 @@ import json
 import pathlib
 import shutil
 import sys
+import textwrap
 
 import yaml
 
@@ -45,13 +46,18 @@ PROBES = {
     "at a time beside the Table I chain's run, and `sets_team_macd` also beside a CI run for most of its 20 minutes "
     "(hence its 207 env-steps/s): compare it at the same steps, not the same minutes",
     "precision_n15": "navigation N=15 from the shipped current-design N=15 models, the package's second-stage config at "
-    "N=15 for 300k steps (its learning rate decaying from 3e-4 over them), with and without `coverage_bonus` 0.5 (each "
-    "agent 0.5 a step while its landmark in the optimal matching is covered): the shipped models stop 0.1-0.2 from "
-    'their landmark far more often than the scripted controller (RESULTS "coverage_time"); 50 validation episodes '
-    "every 50k steps; each method's two cells side by side",
+    "N=15 for 300k steps (its learning rate decaying from 3e-4 over them), alone, with `coverage_bonus` 0.5 (each agent "
+    "0.5 a step while its landmark in the optimal matching is covered) and with `uncovered_penalty` 0.5 (each agent "
+    "-0.5 a step while it is not): the shipped models stop 0.1-0.2 from their landmark far more often than the "
+    'scripted controller (RESULTS "coverage_time"). The bonus cells were stopped after their 150k-step evaluation, '
+    "success having fallen (MACD-RL's at 188k steps, TRANSFER's at 150k); 50 validation episodes every 50k steps",
 }
 #: how a probe's cells shared the machine (default: two cells side by side)
-SHARING = {"design_n15_alone": "each cell beside one other training run"}
+SHARING = {
+    "design_n15_alone": "each cell beside one other training run",
+    "precision_n15": "two cells side by side: macd with macd_cov, then with macd_pen; transfer with transfer_pen; "
+    "transfer_cov beside `studies/coverage_time.py --score`",
+}
 THRESHOLD = {"design_n6_v1": 0.8, "design_n6": 0.95, "design_n3": 0.8, "design_n15": 0.5, "design_n15_warm": 0.5,
              "design_n15_alone": 0.5, "precision_n15": 0.95}  # fmt: skip
 
@@ -65,11 +71,12 @@ def describe(config: dict) -> str:
     if env.get("reward") == "matched":
         credit += ", each agent's own matched distance as reward"
     epochs = config.get("algo_kwargs", {}).get("n_epochs", 4)
-    bonus = config.get("coverage_bonus")
+    bonus, penalty = config.get("coverage_bonus"), config.get("uncovered_penalty")
     return (
         f"{config['method']}: {seen}; {credit}"
         + (f"; {epochs} epochs" if epochs != 4 else "")
         + (f"; coverage bonus {bonus} per covered agent" if bonus else "")
+        + (f"; penalty {penalty} per uncovered agent" if penalty else "")
     )
 
 
@@ -112,7 +119,7 @@ def plot(probe: str, rows: list[dict]) -> pathlib.Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharey="row", sharex="col")
+    fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), sharey="row", sharex="col")
     for row in rows:
         steps = [e["timesteps"] for e in row["evals"]]
         minutes = [e["wall_time_min"] for e in row["evals"]]
@@ -131,9 +138,10 @@ def plot(probe: str, rows: list[dict]) -> pathlib.Path:
                         ha="right", fontsize=7)  # fmt: skip
     axes[0, 0].set_ylabel("validation success")
     axes[1, 0].set_ylabel("validation reward per step")
-    axes[0, 0].legend(fontsize=7, loc="upper left")
-    fig.suptitle(f"{probe}: {PROBES[probe]}", fontsize=9)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=2, frameon=False)
+    fig.suptitle(textwrap.fill(f"{probe}: {PROBES[probe]}", 230), fontsize=8)
+    fig.tight_layout(rect=(0, 0.04 + 0.025 * ((len(rows) + 1) // 2), 1, 1))
     out = RECORDS / f"{probe}.png"
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -1,7 +1,7 @@
 # studies/precision_n15: navigation N=15 from the shipped current-design N=15 model (models/navigation_n15_macd.zip), the
 # package's second stage (navigation_macd_finetune.yaml) at N=15 for 300k steps
 # Why: on validation episodes the shipped N=15 models get as close as the scripted controllers on average but park
-# 0.1-0.2 from their landmark (29% of agents at step 5, against 11%), while the shared reward barely separates 0.15
+# 0.1-0.2 from their landmark (27% of agents at step 5, against 12%; RESULTS "coverage_time"), while the shared reward barely separates 0.15
 # from 0.05 for one agent. Run as
 #   python train.py --config studies/precision_n15/macd.yaml --init-from models/navigation_n15_macd.zip \
 #       --out runs/precision_n15/macd --threads 1 --no-progress

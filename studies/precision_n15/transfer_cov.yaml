@@ -2,7 +2,7 @@
 # package's second stage (navigation_transfer_finetune.yaml) at N=15 for 300k steps, plus coverage_bonus 0.5: each agent
 # gets 0.5 every step its landmark in the optimal matching is covered (within 0.1, the success test).
 # Why: on validation episodes the shipped N=15 models get as close as the scripted controllers on average but park
-# 0.1-0.2 from their landmark (29% of agents at step 5, against 11%), while the shared reward barely separates 0.15
+# 0.1-0.2 from their landmark (27% of agents at step 5, against 12%; RESULTS "coverage_time"), while the shared reward barely separates 0.15
 # from 0.05 for one agent. Run as
 #   python train.py --config studies/precision_n15/transfer_cov.yaml --init-from models/navigation_n15_transfer.zip \
 #       --out runs/precision_n15/transfer_cov --threads 1 --no-progress
