@@ -48,13 +48,16 @@ def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
     return {m: (n, steps) for m, (n, steps) in effort.items()}
 
 
-def probe_effort(folder: pathlib.Path) -> dict[str, tuple[int, float]]:
+def probe_effort(folder: pathlib.Path) -> tuple[dict[str, tuple[int, float]], str]:
+    """Cells per method and their summed time limits, or their step budgets where the probe sets no time limit;
+    and which of the two it is (``min`` or ``steps``)."""
+    configs = [yaml.safe_load(path.read_text()) for path in sorted(folder.glob("*.yaml"))]
+    unit = "min" if any(c.get("max_minutes") for c in configs) else "steps"
     effort: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0])
-    for path in sorted(folder.glob("*.yaml")):
-        config = yaml.safe_load(path.read_text())
+    for config in configs:
         effort[config["method"]][0] += 1
-        effort[config["method"]][1] += float(config.get("max_minutes") or 0)
-    return {m: (int(n), minutes) for m, (n, minutes) in effort.items()}
+        effort[config["method"]][1] += float(config.get("max_minutes") or 0) if unit == "min" else config["total_timesteps"]
+    return {m: (int(n), budget) for m, (n, budget) in effort.items()}, unit
 
 
 def main() -> None:
@@ -79,7 +82,9 @@ def main() -> None:
     for name in PROBE_FOLDERS:
         folder = ROOT / "studies" / name
         if folder.is_dir():
-            lines.append(row(f"studies/{name}/", probe_effort(folder), lambda minutes: f"{minutes:.0f} min"))
+            effort, unit = probe_effort(folder)
+            shown = (lambda minutes: f"{minutes:.0f} min") if unit == "min" else (lambda steps: f"{steps:,.0f} steps")
+            lines.append(row(f"studies/{name}/", effort, shown))
     body = "\n".join(lines)
     publish("search_effort", [body], write=not args.no_write, check=args.check)
 
