@@ -108,8 +108,9 @@ def run_episodes(
     :param edges: a MACD-RL model acting deterministically keeps its ``"argmax"`` edges (the tables' rule) or
         ``"sample"`` edges as in training (its actions and cognitions stay deterministic)
     :param callback: called after every step with the VecEnv and a mask of its envs whose counted episode was
-        still running before that step (as SB3's ``evaluate_policy`` calls its ``callback``): to watch episodes
-        (``env.scenario``'s state is the step's, before any env was reset)
+        still running before that step (as SB3's ``evaluate_policy`` calls its ``callback``): to watch episodes.
+        An env whose episode ended at that step has been reset already, so ``env.scenario``'s positions are its
+        next episode's; what the step recorded (navigation's ``coverage``, ``covered``, ``matched``) is the step's
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")

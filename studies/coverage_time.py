@@ -51,13 +51,16 @@ class CoverageTrace:
     def __init__(self) -> None:
         self.batches: dict[int, list[np.ndarray]] = {}  # id of the env -> covered counts per step, (B,) each
         self.matched: dict[int, list[np.ndarray]] = {}  # id of the env -> matched distances per step, (B, N) each
+        self.positions: dict[int, list[np.ndarray]] = {}  # id of the env -> agents' positions per step, (B, N, 2)
 
     def __call__(self, env, running: np.ndarray) -> None:
         scenario = getattr(env, "scenario", env)
         counts = np.rint(scenario.coverage * scenario.n_agents).astype(int)
         self.batches.setdefault(id(env), []).append(np.where(running, counts, -1))
-        distances = scenario.matched_distances()
+        distances = scenario.matched  # the step's: an ended env's positions were reset already
         self.matched.setdefault(id(env), []).append(np.where(running[:, None], distances, np.nan))
+        agents = scenario.world.pos[:, : scenario.n_agents]
+        self.positions.setdefault(id(env), []).append(np.where(running[:, None, None], agents, np.nan))
 
     def counts(self) -> np.ndarray:
         """``(E, T)``: covered landmarks after each step of each episode; -1 once it has ended."""
@@ -68,17 +71,24 @@ class CoverageTrace:
         the episode has ended."""
         return np.concatenate([np.stack(steps, axis=1) for steps in self.matched.values()])
 
+    def paths(self) -> np.ndarray:
+        """``(E, T, N, 2)``: each agent's position after each step; NaN once the episode has ended. At the step
+        that ends an episode a VecEnv has reset the env: those positions are the next episode's."""
+        return np.concatenate([np.stack(steps, axis=1) for steps in self.positions.values()])
+
 
 #: the matched-distance bands of the section's second table: below 0.1 (covered), 0.1-0.2, 0.2-0.5, above
 BANDS = (0.1, 0.2, 0.5)
 
 
-def trace_record(
-    name: str, kind: str, counts: np.ndarray, n_agents: int, max_steps: int, model: str | None, distances: np.ndarray
-) -> dict:
+def trace_record(name: str, kind: str, trace: CoverageTrace, n_agents: int, max_steps: int, model: str | None) -> dict:
     """One controller's record from its trace: success and steps per episode (an episode ends when every
-    landmark is covered, or at ``max_steps``), first steps to ``k`` covered, mean covered fraction per step, and
-    per step the share of the running episodes' agents in each band of matched distance (``BANDS``)."""
+    landmark is covered, or at ``max_steps``), first steps to ``k`` covered, mean covered fraction per step, per
+    step the share of the running episodes' agents in each band of matched distance (``BANDS``), and over the
+    agents of successful episodes the path walked from the first step to the last and its straightness (the
+    straight distance between those positions over the path's length), up to the step before the one that ended
+    the episode (a VecEnv resets an ended env's positions at once)."""
+    counts, distances = trace.counts(), trace.distances()
     steps = (counts >= 0).sum(axis=1)
     success = counts[np.arange(len(steps)), steps - 1] == n_agents
     reached = counts[:, :, None] >= np.arange(1, n_agents + 1)  # (E, T, N)
@@ -94,10 +104,26 @@ def trace_record(
         "first_reach": first_reach.tolist(),
         "covered_fraction": [round(float(x), 5) for x in covered.mean(axis=0)],
         "distance_bands": [_bands(distances[:, t]) for t in range(distances.shape[1])],
+        **_path_summary(trace.paths(), success),
         "mean_matched": [
             round(float(np.nanmean(d)), 4) if (~np.isnan(d)).any() else None for d in np.moveaxis(distances, 1, 0)
         ],
     }
+
+
+def _path_summary(paths: np.ndarray, success: np.ndarray) -> dict[str, float | None]:
+    """The mean path length and straightness of the agents of successful episodes (positions after each step)."""
+    lengths, straight = [], []
+    for episode in paths[success]:
+        walked = episode[~np.isnan(episode[:, 0, 0])][:-1]  # (steps - 1, N, 2): the ending step's are reset ones
+        if len(walked) < 2:
+            continue
+        length = np.linalg.norm(np.diff(walked, axis=0), axis=-1).sum(axis=0)  # (N,)
+        lengths.append(length)
+        straight.append(np.linalg.norm(walked[-1] - walked[0], axis=-1) / np.maximum(length, 1e-9))
+    if not lengths:
+        return {"path_length": None, "straightness": None}
+    return {"path_length": round(float(np.mean(lengths)), 4), "straightness": round(float(np.mean(straight)), 4)}
 
 
 def _bands(distances: np.ndarray) -> list[float] | None:
@@ -124,13 +150,13 @@ def score(team: int, episodes: int) -> None:
     trace = CoverageTrace()
     oracle.run(team, episodes, VALIDATION_SEED, horizon, trace)
     name = f"full information (horizon {horizon})"
-    controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None, trace.distances()))
+    controllers.append(trace_record(name, "scripted", trace, team, max_steps, None))
     h, explore = slot_controller.choose(team)
     for k, label in ((None, "every entity in range"), (4, "4 slots per kind")):
         trace = CoverageTrace()
         slot_controller.run(team, episodes, VALIDATION_SEED, k, h, explore, trace)
         name = f"decentralised, no communication, {label} (horizon {h}, {explore})"
-        controllers.append(trace_record(name, "scripted", trace.counts(), team, max_steps, None, trace.distances()))
+        controllers.append(trace_record(name, "scripted", trace, team, max_steps, None))
         print(name, flush=True)
     shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
     models = [(f"shipped, {model_design(p)} design, {LABEL[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
@@ -143,7 +169,7 @@ def score(team: int, episodes: int) -> None:
         trace = CoverageTrace()
         result = run_episodes(model, env_name, env_kwargs, episodes, VALIDATION_SEED, name=name, callback=trace)
         model_name = str(path.relative_to(ROOT))
-        record = trace_record(name, "learned", trace.counts(), team, max_steps, model_name, trace.distances())
+        record = trace_record(name, "learned", trace, team, max_steps, model_name)
         assert record["steps"] == result.steps.tolist() and record["success"] == result.success.tolist()
         controllers.append(record)
         print(name, f"{100 * result.success.mean():.1f}% / {result.steps.mean():.2f}", flush=True)
@@ -214,16 +240,22 @@ def _band_lines(record: dict) -> list[str]:
         "Where the agents are: at steps " + ", ".join(map(str, BAND_STEPS)) + ", over the agents of the episodes "
         "still running then, the share (%) whose distance to their landmark in the optimal matching is "
         + " / ".join(names)
-        + ", and their mean matched distance.",
+        + ", and their mean matched distance; and over the agents of successful episodes, the path each walked from "
+        "its position after the first step to the one before the episode's last (whose positions a VecEnv has reset "
+        "already), and that path's straightness (the straight distance between the two over the path's length; 1: a "
+        "straight line).",
         "",
-        "| controller | " + " | ".join(f"step {t}: % per band; mean" for t in BAND_STEPS) + " |",
-        "|---|" + "---|" * len(BAND_STEPS),
+        "| controller | "
+        + " | ".join(f"step {t}: % per band; mean" for t in BAND_STEPS)
+        + " | path per agent | straightness |",
+        "|---|" + "---|" * (len(BAND_STEPS) + 2),
     ]
     for c in controllers:
         cells = []
         for t in BAND_STEPS:
             bands, mean = c["distance_bands"][t - 1], c["mean_matched"][t - 1]
             cells.append("-" if bands is None else " / ".join(f"{100 * x:.0f}" for x in bands) + f"; {mean:.3f}")
+        cells += ["-" if c.get(k) is None else f"{c[k]:.2f}" for k in ("path_length", "straightness")]
         lines.append(f"| {c['name']} | " + " | ".join(cells) + " |")
     return lines
 

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 import pytest
@@ -472,12 +473,14 @@ def test_a_search_gives_each_method_the_same_space_less_the_filters_own_settings
 def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the_counts():
     study = load_script("studies/coverage_time.py")
 
-    class Scenario:  # what the callback reads: the step's covered fraction per env and matched distances
+    class Scenario:  # what the callback reads: the step's covered fraction, matched distances and positions
         n_agents = 3
         coverage = np.zeros(2)
         distances = np.zeros((2, 3))
+        world = types.SimpleNamespace(pos=np.zeros((2, 6, 2)))  # 3 agents, then 3 landmarks
 
-        def matched_distances(self):
+        @property
+        def matched(self):
             return self.distances
 
     trace, scenario = study.CoverageTrace(), Scenario()
@@ -486,8 +489,12 @@ def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the
     for t in range(4):
         scenario.coverage = np.array([episode_0[min(t, 2)], episode_1[t]]) / 3
         scenario.distances = np.array([[0.05, 0.15, 0.3], [0.6, 0.6, 0.05 + t]])
+        # episode 0's agents walk 0.1 along x; at step 3, which ends
+        # the episode, a VecEnv has reset the positions already (5.0): the path stops at step 2
+        x = [0.0, 0.1, 5.0, 5.0][t]
+        scenario.world.pos[0, :3] = [[x, 0.0], [x, 1.0], [x, 2.0]]
         trace(scenario, np.array([t < 3, True]))
-    record = study.trace_record("c", "scripted", trace.counts(), 3, 4, None, trace.distances())
+    record = study.trace_record("c", "scripted", trace, 3, 4, None)
     assert record["success"] == [True, False] and record["steps"] == [3, 4]
     assert record["first_reach"] == [[1, 3, 3], [2, 2, -1]]  # steps to 1, 2, 3 covered; -1: never
     # step 4: episode 0 has ended with every landmark covered (1.0), episode 1 covers 2 of 3
@@ -498,6 +505,8 @@ def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the
     assert record["distance_bands"][3] == pytest.approx([0, 0, 0, 1], abs=1e-4)
     assert record["mean_matched"][0] == pytest.approx((0.05 + 0.15 + 0.3 + 0.6 + 0.6 + 0.05) / 6, abs=1e-4)
     assert record["mean_matched"][3] == pytest.approx((0.6 + 0.6 + 3.05) / 3, abs=1e-4)
+    # the successful episode's agents alone, steps 1 to 2: 0.1 each, in a straight line (the reset jump left out)
+    assert record["path_length"] == pytest.approx(0.1, abs=1e-4) and record["straightness"] == pytest.approx(1.0)
 
 
 def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):

@@ -126,8 +126,10 @@ class Navigation(Scenario):
         matched = self.matched_distances()
         reward = -matched.mean(axis=1)
         covered = matched < self.success_distance
-        #: after the last step, per env and agent (in agent order): whether the agent's landmark in the optimal
-        #: matching is covered; and the fraction covered per env (both read by training-time reward shaping)
+        #: after the last step, per env and agent (in agent order): the distance to the agent's landmark in the
+        #: optimal matching and whether it is covered; and the fraction covered per env (read by training-time
+        #: reward shaping and by studies; they stay the step's when a VecEnv resets an ended env's positions)
+        self.matched = matched
         self.covered = covered
         self.coverage = covered.mean(axis=1)
         success = covered.all(axis=1)
