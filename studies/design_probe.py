@@ -2,6 +2,10 @@
 
     python train.py --config studies/design_n3/<cell>.yaml --out runs/design_n3/<cell> --threads 1   # each cell
     python studies/design_probe.py [--collect] [--no-write]
+    python studies/design_probe.py --score precision_n15/macd precision_n15/transfer   # then the section
+
+``--score PROBE/CELL ...`` runs the checkpoint rule (``choose_model``: 300 validation episodes) over the cell's run
+folder and keeps its scores as ``studies/records/<probe>/<cell>.choice.json``; the section tables them.
 
 A probe is a folder of ``studies/<probe>/*.yaml`` configs; each config's run lives in ``runs/<probe>/<cell>`` and
 its evaluation log is kept in ``studies/records/<probe>/<cell>.evaluations.jsonl`` (``--collect`` copies it there,
@@ -30,6 +34,7 @@ from results_md import benchmark_parser, check_section, update_section  # noqa: 
 from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 
 RECORDS = ROOT / "studies" / "records"
+EPISODES = 300  # the checkpoint rule's validation episodes, as train.py --sweep's pick_episodes
 #: probe folder -> what it asks, and what each cell changes
 PROBES = {
     "design_n6_v1": "navigation, curriculum 3 -> 6 (80% at N=3), from scratch, the set encoder's first version "
@@ -167,8 +172,47 @@ def section(probe: str, rows: list[dict]) -> list[str]:
         ran = f"{r['evals'][-1]['timesteps']:,} steps, {r['evals'][-1]['wall_time_min']:.1f} min"
         lines.append(f"| {r['cell']} | {r['what']} | {hit} | {best} | {rewards} | {r['rate']:,.0f} | {ran} |")
     lines += ["", "Reward: the validation episodes' mean per-step reward (minus the mean matched agent-landmark distance)."]
-    lines += [""] + side_by_side(rows)
+    lines += [""] + side_by_side(rows) + choice_lines(probe)
     return lines
+
+
+def choice_lines(probe: str) -> list[str]:
+    """The cells scored by the checkpoint rule (``--score``): the chosen candidate and every candidate's scores."""
+    records = sorted((RECORDS / probe).glob("*.choice.json"))
+    if not records:
+        return []
+    lines = ["", "The checkpoint rule on the cells' candidates (`--score`):", ""]
+    lines += [
+        "| cell | validation episodes | chosen: success / steps | every candidate: steps (success) |",
+        "|---|---|---|---|",
+    ]
+    for path in records:
+        record = json.loads(path.read_text())
+        chosen = record["chosen"]
+        each = ", ".join(f"{c['timesteps']:,}: {c['steps']:.2f} ({100 * c['success']:.1f}%)" for c in record["scores"])
+        lines.append(
+            f"| {path.name.removesuffix('.choice.json')} | {record['episodes']} | {100 * chosen['success']:.1f}% / "
+            f"{chosen['steps']:.2f} ({chosen['file']}) | {each} |"
+        )
+    return lines
+
+
+def score(cells: list[str], parser) -> None:
+    """The checkpoint rule over each ``probe/cell``'s run folder; its scores kept in the probe's records."""
+    from sb3_macd.training import choose_model
+
+    for name in cells:
+        probe, _, cell = name.partition("/")
+        run = ROOT / "runs" / probe / cell
+        if probe not in PROBES or not (run / "training.json").is_file():
+            parser.error(f"--score: {name} is not a probe's trained cell (expected <probe>/<cell> with runs/{name}/)")
+    for name in cells:
+        probe, _, cell = name.partition("/")
+        chosen, scores = choose_model(ROOT / "runs" / probe / cell, EPISODES)
+        (RECORDS / probe).mkdir(parents=True, exist_ok=True)
+        record = {"episodes": EPISODES, "chosen": chosen, "scores": scores}
+        (RECORDS / probe / f"{cell}.choice.json").write_text(json.dumps(record, indent=1) + "\n")
+        print(name, chosen, flush=True)
 
 
 def side_by_side(rows: list[dict]) -> list[str]:
@@ -196,7 +240,10 @@ def side_by_side(rows: list[dict]) -> list[str]:
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--collect", action="store_true", help="copy runs/<probe>/<cell>/evaluations.jsonl to the records")
+    parser.add_argument("--score", nargs="+", metavar="PROBE/CELL", help="run the checkpoint rule over these cells")
     args = parser.parse_args()
+    if args.score:
+        score(args.score, parser)
     lines = [
         "## What held navigation back at N >= 15: the current design's changes, probed (`studies/design_probe.py`)",
         "",

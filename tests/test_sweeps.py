@@ -509,6 +509,21 @@ def test_the_coverage_trace_reads_success_steps_and_first_covered_steps_from_the
     assert record["path_length"] == pytest.approx(0.1, abs=1e-4) and record["straightness"] == pytest.approx(1.0)
 
 
+def test_design_probe_tables_the_checkpoint_rules_scores_and_refuses_an_unknown_cell(tmp_path, monkeypatch):
+    study = load_script("studies/design_probe.py")
+    monkeypatch.setattr(study, "RECORDS", tmp_path)
+    assert study.choice_lines("precision_n15") == []
+    (tmp_path / "precision_n15").mkdir()
+    candidates = [{"file": "model.zip", "timesteps": 300000, "success": 0.94, "steps": 26.5},
+                  {"file": "best_model.zip", "timesteps": 250016, "success": 0.9667, "steps": 25.617}]  # fmt: skip
+    record = {"episodes": 300, "chosen": candidates[1], "scores": candidates}
+    (tmp_path / "precision_n15" / "macd.choice.json").write_text(json.dumps(record))
+    row = study.choice_lines("precision_n15")[-1]
+    assert row == "| macd | 300 | 96.7% / 25.62 (best_model.zip) | 300,000: 26.50 (94.0%), 250,016: 25.62 (96.7%) |"
+    with pytest.raises(SystemExit):
+        study.score(["precision_n15/not_a_cell"], study.benchmark_parser(None))
+
+
 def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
     sys.path.insert(0, str(ROOT / "studies"))
     import chain_progress
