@@ -189,7 +189,10 @@ def choice_lines(probe: str) -> list[str]:
     for path in records:
         record = json.loads(path.read_text())
         chosen = record["chosen"]
-        each = ", ".join(f"{c['timesteps']:,}: {c['steps']:.2f} ({100 * c['success']:.1f}%)" for c in record["scores"])
+        each = ", ".join(
+            f"{c['timesteps']:,}: {c['steps']:.2f} ({100 * c['success']:.1f}%)"
+            for c in sorted(record["scores"], key=lambda c: c["timesteps"])
+        )
         lines.append(
             f"| {path.name.removesuffix('.choice.json')} | {record['episodes']} | {100 * chosen['success']:.1f}% / "
             f"{chosen['steps']:.2f} ({chosen['file']}) | {each} |"

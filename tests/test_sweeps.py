@@ -519,7 +519,7 @@ def test_design_probe_tables_the_checkpoint_rules_scores_and_refuses_an_unknown_
     record = {"episodes": 300, "chosen": candidates[1], "scores": candidates}
     (tmp_path / "precision_n15" / "macd.choice.json").write_text(json.dumps(record))
     row = study.choice_lines("precision_n15")[-1]
-    assert row == "| macd | 300 | 96.7% / 25.62 (best_model.zip) | 300,000: 26.50 (94.0%), 250,016: 25.62 (96.7%) |"
+    assert row == "| macd | 300 | 96.7% / 25.62 (best_model.zip) | 250,016: 25.62 (96.7%), 300,000: 26.50 (94.0%) |"
     with pytest.raises(SystemExit):
         study.score(["precision_n15/not_a_cell"], study.benchmark_parser(None))
 
