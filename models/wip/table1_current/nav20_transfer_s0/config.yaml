@@ -33,4 +33,5 @@ max_minutes: null
 normalize_reward: true
 success_bonus: 10.0
 coverage_bonus: 0.0
+uncovered_penalty: 0.0
 torch_threads: 1
