@@ -35,46 +35,52 @@ sys.path.insert(0, str(ROOT / "studies"))
 from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
+from sb3_macd.sweeps.tables import LABELS  # noqa: E402
 
 RECORDS = ROOT / "studies" / "records" / "coverage_time"
 FIGURE = ROOT / "studies" / "records" / "coverage_time.png"
 CHAIN = ROOT / "models" / "wip" / "table1_current"
 METHODS = ("macd", "transfer", "none")
-LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER", "none": "no communication"}
 
 
 class CoverageTrace:
-    """Collects the covered-landmark count and each agent's matched distance of every counted episode, step by
-    step, as ``run_episodes`` or the scripted ``drive`` call it (``callback(env_or_scenario, running)``); batches
-    are numbered as they appear."""
+    """Collects the covered-landmark count, each agent's matched distance and each agent's position of every
+    counted episode, step by step, as ``run_episodes`` or the scripted ``drive`` call it
+    (``callback(env_or_scenario, running)``); batches are numbered as they appear."""
 
     def __init__(self) -> None:
-        self.batches: dict[int, list[np.ndarray]] = {}  # id of the env -> covered counts per step, (B,) each
-        self.matched: dict[int, list[np.ndarray]] = {}  # id of the env -> matched distances per step, (B, N) each
-        self.positions: dict[int, list[np.ndarray]] = {}  # id of the env -> agents' positions per step, (B, N, 2)
+        #: id of the env -> per step: covered counts (B,), matched distances (B, N), agents' positions (B, N, 2)
+        self.batches: dict[int, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 
     def __call__(self, env, running: np.ndarray) -> None:
         scenario = getattr(env, "scenario", env)
         counts = np.rint(scenario.coverage * scenario.n_agents).astype(int)
-        self.batches.setdefault(id(env), []).append(np.where(running, counts, -1))
         distances = scenario.matched  # the step's: an ended env's positions were reset already
-        self.matched.setdefault(id(env), []).append(np.where(running[:, None], distances, np.nan))
         agents = scenario.world.pos[:, : scenario.n_agents]
-        self.positions.setdefault(id(env), []).append(np.where(running[:, None, None], agents, np.nan))
+        step = (
+            np.where(running, counts, -1),
+            np.where(running[:, None], distances, np.nan),
+            np.where(running[:, None, None], agents, np.nan),
+        )
+        self.batches.setdefault(id(env), []).append(step)
+
+    def _stacked(self, part: int) -> np.ndarray:
+        """One part of every step, ``(E, T, ...)``: batches stacked over steps, then concatenated over envs."""
+        return np.concatenate([np.stack([step[part] for step in steps], axis=1) for steps in self.batches.values()])
 
     def counts(self) -> np.ndarray:
         """``(E, T)``: covered landmarks after each step of each episode; -1 once it has ended."""
-        return np.concatenate([np.stack(steps, axis=1) for steps in self.batches.values()])
+        return self._stacked(0)
 
     def distances(self) -> np.ndarray:
         """``(E, T, N)``: each agent's distance to its landmark in the optimal matching after each step; NaN once
         the episode has ended."""
-        return np.concatenate([np.stack(steps, axis=1) for steps in self.matched.values()])
+        return self._stacked(1)
 
     def paths(self) -> np.ndarray:
         """``(E, T, N, 2)``: each agent's position after each step; NaN once the episode has ended. At the step
         that ends an episode a VecEnv has reset the env: those positions are the next episode's."""
-        return np.concatenate([np.stack(steps, axis=1) for steps in self.positions.values()])
+        return self._stacked(2)
 
 
 #: the matched-distance bands of the section's second table: below 0.1 (covered), 0.1-0.2, 0.2-0.5, above
@@ -159,11 +165,11 @@ def score(team: int, episodes: int) -> None:
         controllers.append(trace_record(name, "scripted", trace, team, max_steps, None))
         print(name, flush=True)
     shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
-    models = [(f"shipped, {model_design(p)} design, {LABEL[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
+    models = [(f"shipped, {model_design(p)} design, {LABELS[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
     for m in METHODS:  # the chain's cells not shipped (yet)
         path = CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip"
         if path.is_file() and not any(p.is_file() and filecmp.cmp(path, p, shallow=False) for p in shipped):
-            models.append((f"current design (chain, not shipped), {LABEL[m]}", path))
+            models.append((f"current design (chain, not shipped), {LABELS[m]}", path))
     for name, path in models:
         model, env_name, env_kwargs = load_saved_model(path)
         trace = CoverageTrace()

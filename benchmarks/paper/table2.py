@@ -39,6 +39,7 @@ from results_md import benchmark_parser, machine, publish  # noqa: E402
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
 from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import how_measured, paper_tables, read_yaml, recorded_entries  # noqa: E402
+from sb3_macd.sweeps.tables import LABELS  # noqa: E402
 from sb3_macd.training import evaluate_saved_model  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -101,10 +102,9 @@ def current_lines(records: pathlib.Path, spec_path: pathlib.Path) -> list[str]:
         per_method = [np.mean([chain_minutes(e["folder"]) for e in cells if e["method"] == m]) for m in methods]
         minutes[team] = " / ".join(f"{m:.0f}" for m in per_method)
         shipped[team] = "yes" if all(is_shipped(e) for e in cells if e["seed"] == seeds[0]) else "no"
-    labels = {"macd": "MACD-RL", "transfer": "TRANSFER", "none": "no communication"}
     columns = {
         **PAPER_COLUMNS,
-        f"minutes {' / '.join(labels.get(m, m) for m in methods)} (chain, mean over seeds)": minutes,
+        f"minutes {' / '.join(LABELS.get(m, m) for m in methods)} (chain, mean over seeds)": minutes,
         f"shipped: seed {seeds[0]}'s models": shipped,
     }
     _, text = paper_tables(entries, "markdown", titles=False, columns=columns)

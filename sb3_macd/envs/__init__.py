@@ -40,7 +40,7 @@ def task_settings(name: str, kwargs: dict[str, Any]) -> dict[str, Any]:
     the observation (the first design's slot counts, ``legacy_slots``): two models trained on equal settings were
     trained on the same task, whatever their design."""
     cls = scenario_class(name)
-    defaults = {key: cls.default(key) for key in _arguments(cls) if cls.default(key) is not inspect.Parameter.empty}
+    defaults = {key: value for key in _arguments(cls) if (value := cls.default(key)) is not inspect.Parameter.empty}
     return {k: v for k, v in {**defaults, **kwargs}.items() if k not in cls.legacy_slots}
 
 
