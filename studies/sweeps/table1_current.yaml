@@ -44,7 +44,13 @@ cells:
     team: 20
     init_from: nav15
     timesteps: 3000000
+  # MACD-RL holds its kept fraction at 0.5 from N=29 on (the other methods have no filter and ignore it): without a
+  # budget the filter opened up as the chain trained, keeping 0.91 of the in-range edges at N=15 and 0.991 at N=20
+  # (benchmarks/RESULTS.md "filter_drift"), above the issue's target of at most 0.5 at N >= 15, so that MACD-RL was
+  # TRANSFER with a VAE beside it; Table II's chains hold 0.5 for the same reason (predator_prey_macd.yaml). Set
+  # before this cell ran, from the training statistics alone; N=15 and N=20 stay as they ran.
   - name: nav29
     team: 29
     init_from: nav20
     timesteps: 3000000
+    algo_kwargs: {target_kept_fraction: 0.5}
