@@ -131,3 +131,17 @@ def test_every_figure_in_the_readme_prose_comes_from_a_results_section():
     figures = set(re.findall(r"(?<![\w.])(\d+\.\d+)", prose))
     assert len(figures) > 20  # the check reads the README's figures at all
     assert sorted(f for f in figures if f not in sources) == []
+
+
+@pytest.mark.skipif(not (ROOT.parent / ".git").exists(), reason="needs the source tree's git checkout")
+def test_runs_are_never_tracked_as_a_folder_or_a_link():
+    # 'runs/' matches only a folder: a symlink to another work tree's runs was once committed, and checking that
+    # commit out deleted the runs folder it replaced (git removes ignored files in the way).
+    import shutil
+    import subprocess
+
+    git = shutil.which("git")
+    if git is None:
+        pytest.skip("git not installed")
+    found = subprocess.run([git, "check-ignore", "-q", "--no-index", "runs"], cwd=ROOT.parent)
+    assert found.returncode == 0, "runs (a folder or a link) is not ignored by .gitignore"
