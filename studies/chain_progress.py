@@ -2,6 +2,7 @@
 
     python studies/chain_progress.py [--no-write | --check]
     python studies/chain_progress.py --score-start     # (re)score the N=6 start against the first design's N=6 models
+    python studies/chain_progress.py --score-references  # (re)run the scripted controllers the steps figure shows
 
 Reads ``models/wip/<sweep>/<cell>/evaluations.jsonl`` (50 validation episodes at every evaluation, written by
 ``train.py --sweep studies/sweeps/<sweep>.yaml``; models/wip/README.md) for ``table1_current`` and
@@ -12,6 +13,12 @@ not a result: no model is chosen until a cell ends.
 The chain's N=6 start (``models/wip/current_n6``) is scored beside the shipped first-design N=6 models on the same
 300 validation episodes (``--score-start`` writes ``studies/records/table1_current_start.json``; the section reads it),
 which decides whether the current design's N=6 models may replace the shipped ones.
+
+Table I's steps target gets its own figure, ``studies/records/table1_current_steps.png``: each cell's validation
+steps against env-steps, one panel per team size, beside the paper's MACD-RL row and two scripted controllers on
+100 validation episodes (``--score-references`` writes ``studies/records/table1_current_references.json``): full
+information (``benchmarks/paper/oracle.py``) and the decentralised controller that sees every entity in range and
+does not communicate (``studies/slot_controller.py``, its horizon and exploring rule chosen on those episodes).
 """
 
 from __future__ import annotations
@@ -57,6 +64,8 @@ START_MODELS = {
     "first design": [first_design_model(f"navigation_n6_{m}") for m in ("macd", "transfer")],
 }
 START_EPISODES = 300
+REFERENCES = ROOT / "studies" / "records" / "table1_current_references.json"
+REFERENCE_EPISODES = 100
 #: the papers' MACD-RL rows per cell name: Table I success / steps, Table II steps (every prey captured)
 PAPER = {"nav6": "100% / 14.17", "nav15": "99% / 15.13", "nav20": "99% / 17.05", "nav29": "98% / 20.06",
          "pp3v1": "20.2", "pp5v2": "31.12", "pp7v2": "35.26", "pp7v4": "40.11"}  # fmt: skip
@@ -81,6 +90,84 @@ def plot(curves: dict[str, list[dict]], path: pathlib.Path, title: str, metric: 
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def team_size(cell: str) -> int:
+    """``"nav15_macd_s0 (...)"`` -> 15."""
+    return int(cell.split("_")[0].removeprefix("nav"))
+
+
+def score_references() -> None:
+    """Run the scripted controllers at every Table I team size on the same validation episodes; write REFERENCES."""
+    sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
+    sys.path.insert(0, str(ROOT / "studies"))
+    import oracle
+    import slot_controller
+
+    teams = {}
+    for n in slot_controller.TEAMS:
+        horizon = oracle.choose_horizon(n, REFERENCE_EPISODES)
+        full = oracle.run(n, REFERENCE_EPISODES, VALIDATION_SEED, horizon)
+        h, explore = slot_controller.choose(n, REFERENCE_EPISODES)
+        scripted = slot_controller.run(n, REFERENCE_EPISODES, VALIDATION_SEED, None, h, explore)
+        teams[str(n)] = {
+            f"full information (horizon {horizon})": {"success": float(full["success"]), "steps": full["steps"]},
+            f"decentralised, every entity in range (horizon {h}, {explore})": {
+                "success": float(scripted["success"]), "steps": scripted["steps"]},
+        }  # fmt: skip
+        print(n, teams[str(n)], flush=True)
+    record = {"episodes": REFERENCE_EPISODES, "seed": VALIDATION_SEED, "teams": teams}
+    REFERENCES.write_text(json.dumps(record, indent=1) + "\n")
+
+
+def plot_steps(curves: dict[str, list[dict]], path: pathlib.Path) -> None:
+    """Validation steps against env-steps, a panel per team size, with the paper's row and REFERENCES' controllers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    references = json.loads(REFERENCES.read_text())["teams"] if REFERENCES.is_file() else {}
+    teams = sorted({team_size(cell) for cell in curves})
+    fig, axes = plt.subplots(1, len(teams), figsize=(3.3 * len(teams), 4.6), sharey=True, squeeze=False)
+    for ax, n in zip(axes[0], teams):
+        for cell, evals in curves.items():
+            if team_size(cell) == n:  # one colour per method in every panel; a superseded cell its own
+                method = "superseded" if "superseded" in cell else cell.split("_")[1]
+                color = {"macd": "C0", "transfer": "C1", "none": "C2"}.get(method, "C3")
+                steps = [e["steps"] for e in evals]
+                ax.plot([e["timesteps"] / 1e6 for e in evals], steps, marker=".", color=color, label=cell)
+        paper = float(PAPER[f"nav{n}"].split("/")[1])
+        ax.axhline(paper, color="black", linestyle="--", linewidth=1, label=f"paper MACD-RL ({paper})")
+        for (name, score), style in zip(references.get(str(n), {}).items(), (":", "-.")):
+            ax.axhline(score["steps"], color="grey", linestyle=style, linewidth=1, label=f"{name}: {score['steps']:.1f}")
+        ax.set_title(f"N = {n}", fontsize=9)
+        ax.set_xlabel("millions of env-steps at this team size", fontsize=8)
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+    axes[0][0].set_ylabel("validation steps (a failure counts 50)", fontsize=8)
+    fig.suptitle("table1_current: steps against training, beside the paper's row and scripted controllers", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def reference_lines() -> list[str]:
+    """REFERENCES as a table: the steps figure's scripted controllers per team size."""
+    if not REFERENCES.is_file():
+        return []
+    record = json.loads(REFERENCES.read_text())
+    lines = [
+        "",
+        f"The steps figure's references, {record['episodes']} validation episodes (seeds {record['seed']:,} + k; "
+        "`--score-references`), success % / steps:",
+        "",
+        "| N | controller | success / steps | paper MACD-RL |",
+        "|---|---|---|---|",
+    ]
+    for n, controllers in record["teams"].items():
+        for name, score in controllers.items():
+            lines.append(f"| {n} | {name} | {score['success']:.0f}% / {score['steps']:.2f} | {PAPER[f'nav{n}']} |")
+    return lines
 
 
 def progress_lines(curves: dict[str, list[dict]]) -> list[str]:
@@ -188,20 +275,27 @@ def table1_lines(write_plot: bool) -> list[str]:
         "`studies/sweeps/table1_current.yaml`: N=15 (and the N=6 row, 1M steps) warm-started from "
         "`models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
-        "filter without a budget, as the filter study on validation episodes chose; the first MACD-RL cell, which "
+        "filter without a budget up to N=20, as the filter study on validation episodes chose, and held at a kept "
+        'fraction of 0.5 at N=29, set before that cell ran, since without one it opened up ("filter_drift"); the '
+        "first MACD-RL cell, which "
         "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "
         "one other training run (the other cell, a probe or another sweep). 50 validation episodes every 100k "
         "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
-        "rule (second table); a pair of one team size is shipped when validation prefers it to the first design's.",
+        "rule (second table); a pair of one team size is shipped when validation prefers it to the first design's. "
+        "Validation steps against env-steps, one panel per team size, beside the paper's row and the scripted "
+        f"controllers on {REFERENCE_EPISODES} validation episodes (`--score-references`): "
+        "`studies/records/table1_current_steps.png`.",
         "",
         *progress_lines(curves),
         *chosen_lines(folders),
         *start_lines(),
+        *reference_lines(),
     ]
     if write_plot:
         title = "table1_current: the current design's chain, warm-started from N=6"
         plot(curves, ROOT / "studies" / "records" / "table1_current.png", title)
+        plot_steps(curves, ROOT / "studies" / "records" / "table1_current_steps.png")
     return lines
 
 
@@ -275,9 +369,12 @@ def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--score-start", action="store_true", help="(re)score the N=6 start, then write the section")
+    parser.add_argument("--score-references", action="store_true", help="(re)run the steps figure's scripted controllers")
     args = parser.parse_args()
     if args.score_start:
         score_start()
+    if args.score_references:
+        score_references()
     write_plot = not args.check and not args.no_write
     publish("table1_current", table1_lines(write_plot), write=not args.no_write, check=args.check)
     table2 = WIP_TABLE2 if WIP_TABLE2.is_dir() else RECORDS_TABLE2  # the records alone, once the chains ended
