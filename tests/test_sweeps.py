@@ -116,10 +116,15 @@ def tiny_cell(tmp_path, timesteps):
 
 def test_an_unfinished_cell_continues_from_its_checkpoint_and_a_finished_one_is_not_retrained(tmp_path):
     cell = tiny_cell(tmp_path, 256)
+    assert sweeps.cell_status(cell)["state"] == "not started"
     half = cell.config.override({"total_timesteps": 128})
     train(half, cell.run_dir, progress=False)  # as if the sweep was killed at 128 steps
+    status = sweeps.cell_status(cell)
+    assert (status["state"], status["timesteps"]) == ("in progress", 128)
     reports = []
     sweeps.run_cell(cell, pick_episodes=2, report=reports.append)
+    status = sweeps.cell_status(cell)
+    assert (status["state"], status["timesteps"]) == ("done", 256) and "on 2 validation episodes" in status["detail"]
     segments = json.loads((cell.run_dir / "training.json").read_text())["segments"]
     assert [s["from_timesteps"] for s in segments] == [0, 128]  # continued, not from zero
     assert reports[-1]["done"] and reports[-1]["timesteps"] == 256
@@ -142,8 +147,23 @@ def test_a_setting_added_to_the_package_at_its_default_leaves_finished_cells_fin
     assert sweeps.finished_record(cell) is not None
     cell.config = cell.config.override({"uncovered_penalty": 0.5})
     assert sweeps.finished_record(cell) is None
+    status = sweeps.cell_status(cell)  # what --status says before a driver would retrain it
+    assert status["state"] == "changed" and "(uncovered_penalty)" in status["detail"], status
     cell.config = cell.config.override({"uncovered_penalty": 0.0, "success_bonus": 1.0})
     assert sweeps.finished_record(cell) is None
+
+
+def test_status_shows_a_failed_cell_and_a_cell_waiting_for_its_start(tmp_path, capsys):
+    cells = [{"name": "a", **TINY_CELL, "timesteps": 64}, {"name": "b", **TINY_CELL, "timesteps": 64, "init_from": "a"}]
+    spec = write_spec(tmp_path, name="two", methods=["macd"], cells=cells)
+    first, second = sweeps.load_sweep(spec, tmp_path / "sweep")[1]
+    first.run_dir.mkdir(parents=True)
+    (first.run_dir / sweeps.FAILED_FILE).write_text(json.dumps({"error": "ValueError: boom"}))
+    rows = sweeps.sweep_status([first, second])
+    assert [(r["state"], r["detail"]) for r in rows] == [("failed", "ValueError: boom"), ("waiting", "for a_macd_s0")]
+    assert train_main(["--sweep", str(spec), "--out", str(tmp_path / "sweep"), "--status"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].endswith("0 of 2 cells done") and "failed" in out[1] and "waiting" in out[2]
 
 
 def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):

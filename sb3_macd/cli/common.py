@@ -36,10 +36,10 @@ def team_overrides(args: argparse.Namespace, env: str) -> dict[str, int]:
 
 
 #: flags of --sweep / --tune only
-GRID_FLAGS = {"sweep", "tune", "trials", "workers", "address"}
+GRID_FLAGS = {"sweep", "tune", "trials", "workers", "address", "status"}
 #: the flags each mode honours; any other flag given there is refused with one line (:func:`refuse_unused`)
 TRAIN_MODES = {
-    "--sweep": {"sweep", "out", "workers", "address", "threads", "device", "verbose", "trust_model", "no_progress"},
+    "--sweep": {"sweep", "out", "workers", "address", "threads", "device", "verbose", "trust_model", "no_progress", "status"},
     "--tune": {"tune", "out", "trials", "workers", "address", "threads", "no_progress"},
 }
 EVALUATE_SWEEP_FLAGS = {"sweep", "episodes", "seed", "format", "out", "plot", "threads"}

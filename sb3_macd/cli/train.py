@@ -72,6 +72,9 @@ def train_parser() -> argparse.ArgumentParser:
     grid.add_argument("--trials", type=positive_int, help="--tune: number of trials (default 16)")
     grid.add_argument("--workers", type=positive_int, help="trials at once (default 1; torch threads split between them)")
     grid.add_argument("--address", metavar="HOST:PORT", help="join a running Ray cluster instead of starting one here")
+    grid.add_argument(
+        "--status", action="store_true", help="--sweep: print where each cell stands (from its run folder) and start nothing"
+    )
     return p
 
 
@@ -82,6 +85,16 @@ def grid_main(args: argparse.Namespace) -> int:
         raise ValueError("pass one of --sweep and --tune")
     mode = "--sweep" if args.sweep else "--tune"
     refuse_unused(train_parser(), args, f"with {mode} (the spec says it)", TRAIN_MODES[mode])
+    if args.status:  # the run folders alone: no Ray
+        spec, cells = sweeps.load_sweep(args.sweep, args.out)
+        rows = sweeps.sweep_status(cells)
+        done = [r["state"] for r in rows].count("done")
+        print(f"sweep {spec['name']} ({cells[0].run_dir.parent}): {done} of {len(rows)} cells done")
+        width = max(len(r["cell"]) for r in rows)
+        for r in rows:
+            steps = f"{r['timesteps']:,}" if r["timesteps"] else "-"
+            print(f"{r['cell']:<{width}}  {r['state']:<11}  {steps:>10}  {r['detail']}".rstrip())
+        return 0
     require("ray.tune", "sweep")
     if args.tune:
         require("optuna", "sweep")

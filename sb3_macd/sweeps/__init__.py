@@ -23,6 +23,9 @@ A cell also takes the config settings of ``train.py`` (``curriculum``, ``n_envs`
 its own, and ``table: false`` to keep it out of ``evaluate.py --sweep`` (by default a cell is left out when
 another cell of the same team size warm-starts from it: a stage of a chain).
 
+``train.py --sweep SPEC --status`` prints where every cell stands (done, changed since it finished, in progress,
+failed, waiting) from the run folders alone, and starts nothing.
+
 Resuming is the same command: a finished cell (``sweep_cell.json`` with the same resolved config) reports its
 result and returns; an unfinished one continues from its newest checkpoint. Trials start in dependency order and
 a waiting trial holds its slot, so a dependency is always running or done before its dependants run.
@@ -61,11 +64,12 @@ from sb3_macd.sweeps.tables import (
     sweep_curves_plot,
     sweep_tables,
 )
-from sb3_macd.sweeps.trial import finished_record, newest_checkpoint, run_cell
+from sb3_macd.sweeps.trial import cell_status, finished_record, newest_checkpoint, run_cell, sweep_status
 
 __all__ = [
-    "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params",
+    "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params", "cell_status",
     "cached_evaluation", "evaluate_cell", "finished_record", "how_measured", "load_search", "load_searches",
     "load_sweep", "newest_checkpoint", "paper_tables", "read_cells", "read_yaml", "ready_cells", "recorded_entries",
-    "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_tables", "team_label",
+    "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_status", "sweep_tables",
+    "team_label",
 ]  # fmt: skip

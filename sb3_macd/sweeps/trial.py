@@ -37,15 +37,67 @@ def comparable(config: TrainConfig) -> dict[str, Any]:
 DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
 
 
-def finished_record(cell: Cell) -> dict[str, Any] | None:
-    """The cell's result when it finished with the config it has now (else None: it must (re)train). Settings
-    its record does not name count as unchanged at their default (they were added to the package since)."""
-    record = RunDir(cell.run_dir).sweep_cell()
-    if record is None or not isinstance(record.get("config"), dict):
-        return None
+def config_changes(cell: Cell, record: dict[str, Any]) -> list[str]:
+    """The settings in which a finished cell's ``record`` differs from the config the cell has now
+    (``"algo_kwargs"``, ...). Settings the record does not name count as unchanged at their default (they were
+    added to the package since)."""
+    if not isinstance(record.get("config"), dict):
+        return ["config"]
     recorded, now = record["config"], json.loads(json.dumps(comparable(cell.config)))
     now = {k: v for k, v in now.items() if k in recorded or k not in DEFAULTS or v != DEFAULTS[k]}
-    return record if recorded == now else None
+    return sorted(k for k in set(recorded) | set(now) if recorded.get(k) != now.get(k))
+
+
+def finished_record(cell: Cell) -> dict[str, Any] | None:
+    """The cell's result when it finished with the config it has now (else None: it must (re)train)."""
+    record = RunDir(cell.run_dir).sweep_cell()
+    return record if record is not None and not config_changes(cell, record) else None
+
+
+def cell_status(cell: Cell, done: frozenset[str] | set[str] = frozenset()) -> dict[str, Any]:
+    """Where a cell stands, from its run folder alone (``train.py --sweep SPEC --status``; nothing starts).
+
+    ``state`` is ``"done"`` (finished with the config it has now), ``"changed"`` (finished with another config:
+    the sweep would train it again, from its newest checkpoint), ``"failed"``, ``"in progress"`` (a checkpoint
+    to continue from), ``"waiting"`` (for the cell it starts from, not in ``done``: the ids of the cells found
+    done) or ``"not started"``; ``timesteps`` is how far it got, ``detail`` the chosen model's scores, the
+    changed settings, the error or the last evaluation.
+    """
+    run = RunDir(cell.run_dir)
+    checkpoint = newest_checkpoint(cell.run_dir) if run.path.is_dir() else None
+    state = read_run_state(checkpoint) if checkpoint is not None else None
+    timesteps = int(state["timesteps"]) if state else 0
+    evaluations = run.evaluations() if run.evaluations_file.is_file() else []
+    last = evaluations[-1] if evaluations else None
+    detail = "" if last is None else f"last validation {last['success']:.0%} / {last['steps']:.1f} at {last['timesteps']:,}"
+    record = run.sweep_cell()
+    if record is not None:
+        changes = config_changes(cell, record)
+        if not changes:
+            chosen = record.get("chosen", {})
+            detail = (f"chosen {chosen.get('file')}: {chosen.get('success', 0):.1%} / {chosen.get('steps', 0):.2f} "
+                      f"on {record.get('pick_episodes')} validation episodes")  # fmt: skip
+            return {"cell": cell.id, "state": "done", "timesteps": timesteps, "detail": detail}
+        return {"cell": cell.id, "state": "changed", "timesteps": timesteps,
+                "detail": f"finished with other settings ({', '.join(changes)}): the sweep trains it again"}  # fmt: skip
+    if run.sweep_failed_file.is_file():
+        error = json.loads(run.sweep_failed_file.read_text()).get("error", "")
+        return {"cell": cell.id, "state": "failed", "timesteps": timesteps, "detail": error}
+    if checkpoint is not None:
+        return {"cell": cell.id, "state": "in progress", "timesteps": timesteps, "detail": detail}
+    if cell.depends_on is not None and cell.depends_on not in done:
+        return {"cell": cell.id, "state": "waiting", "timesteps": 0, "detail": f"for {cell.depends_on}"}
+    return {"cell": cell.id, "state": "not started", "timesteps": 0, "detail": ""}
+
+
+def sweep_status(cells: list[Cell]) -> list[dict[str, Any]]:
+    """:func:`cell_status` of every cell, in the spec's dependency order."""
+    rows, done = [], set()
+    for cell in cells:
+        rows.append(cell_status(cell, done))
+        if rows[-1]["state"] == "done":
+            done.add(cell.id)
+    return rows
 
 
 def wait_for(dependency: pathlib.Path, poll: float = 2.0) -> pathlib.Path:
