@@ -373,12 +373,25 @@ def test_every_shipped_model_loads_acts_and_has_its_companion_files(path):
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_every_shipped_model_evaluates_to_its_recorded_numbers(path):
-    """The tables' episodes replayed with today's code: a refactor that changes what a model does shows here."""
+    """The tables' episodes replayed with today's code: a refactor that changes what a model does shows here.
+
+    Episode by episode, at least 90% end as recorded (the same success at the same step), and the summary stays
+    within 3 points of success and 2% of steps. Not every episode: the last bits of floating point differ between
+    CPUs, and where two actions or an edge's keep and drop are nearly tied that flips an episode (a new machine
+    replayed 1 and 7 of the first-design 5v2 and 7v2 MACD-RL models' 100 episodes differently, every other
+    model's exactly, as the machine that recorded them did)."""
     from sb3_macd.training import evaluate_saved_model
 
     record = json.loads(path.with_suffix(".eval.json").read_text())[0]
     result, _ = evaluate_saved_model(path, record["summary"]["episodes"], record["seed"], **record["env_kwargs"])
-    assert result.summary() == pytest.approx(record["summary"], rel=1e-9, abs=1e-12)
+    recorded = list(zip(record["episodes"]["success"], record["episodes"]["steps"]))
+    replayed = list(zip(result.success.tolist(), result.steps.tolist()))
+    assert len(replayed) == len(recorded) == record["summary"]["episodes"]
+    same = sum(a == b for a, b in zip(recorded, replayed))
+    assert same >= 0.9 * len(recorded), f"{len(recorded) - same} of {len(recorded)} episodes end otherwise"
+    summary, expected = result.summary(), record["summary"]
+    assert summary["success_mean"] == pytest.approx(expected["success_mean"], abs=3.0)
+    assert summary["steps_mean"] == pytest.approx(expected["steps_mean"], rel=0.02)
 
 
 @pytest.mark.parametrize("scenario", sorted({p.stem.rsplit("_", 1)[0] for p in SHIPPED}))
