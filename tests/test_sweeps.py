@@ -163,7 +163,7 @@ def test_status_shows_a_failed_cell_and_a_cell_waiting_for_its_start(tmp_path, c
     assert [(r["state"], r["detail"]) for r in rows] == [("failed", "ValueError: boom"), ("waiting", "for a_macd_s0")]
     assert train_main(["--sweep", str(spec), "--out", str(tmp_path / "sweep"), "--status"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].endswith("0 of 2 cells done") and "failed" in out[1] and "waiting" in out[2]
+    assert out[0].endswith("0 of 2 cells done") and "failed" in out[2] and "waiting" in out[3]
 
 
 def test_a_dependant_of_a_failed_cell_fails_with_the_reason(tmp_path):

@@ -91,6 +91,7 @@ def grid_main(args: argparse.Namespace) -> int:
         done = [r["state"] for r in rows].count("done")
         print(f"sweep {spec['name']} ({cells[0].run_dir.parent}): {done} of {len(rows)} cells done")
         width = max(len(r["cell"]) for r in rows)
+        print(f"{'cell':<{width}}  {'state':<11}  {'steps':>10}  (the newest checkpoint's: where a resume starts)")
         for r in rows:
             steps = f"{r['timesteps']:,}" if r["timesteps"] else "-"
             print(f"{r['cell']:<{width}}  {r['state']:<11}  {steps:>10}  {r['detail']}".rstrip())
