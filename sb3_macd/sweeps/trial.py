@@ -83,7 +83,8 @@ def cell_status(cell: Cell, done: frozenset[str] | set[str] = frozenset()) -> di
     if run.sweep_failed_file.is_file():
         error = json.loads(run.sweep_failed_file.read_text()).get("error", "")
         return {"cell": cell.id, "state": "failed", "timesteps": timesteps, "detail": error}
-    if checkpoint is not None:
+    if checkpoint is not None or run.is_run():
+        detail = detail or "no checkpoint yet: a resume starts it over"
         return {"cell": cell.id, "state": "in progress", "timesteps": timesteps, "detail": detail}
     if cell.depends_on is not None and cell.depends_on not in done:
         return {"cell": cell.id, "state": "waiting", "timesteps": 0, "detail": f"for {cell.depends_on}"}
