@@ -16,8 +16,8 @@ from sb3_macd.sweeps.spec import Cell
 from sb3_macd.training import TrainConfig, choose_model, train
 
 
-def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
-    """The checkpoint (or final model) with the most timesteps, to continue from."""
+def newest_checkpoint_timesteps(run_dir: pathlib.Path) -> tuple[pathlib.Path, int] | None:
+    """The checkpoint (or final model) with the most timesteps, to continue from, and its timesteps."""
 
     found = []
     run = RunDir(run_dir)
@@ -25,7 +25,16 @@ def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
         state = read_run_state(path) if path.is_file() else None
         if state is not None:
             found.append((int(state["timesteps"]), path == run.model_file, path))
-    return max(found)[2] if found else None
+    if not found:
+        return None
+    timesteps, _, path = max(found)
+    return path, timesteps
+
+
+def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
+    """The checkpoint (or final model) with the most timesteps, to continue from."""
+    newest = newest_checkpoint_timesteps(run_dir)
+    return newest[0] if newest else None
 
 
 def comparable(config: TrainConfig) -> dict[str, Any]:
@@ -64,31 +73,34 @@ def cell_status(cell: Cell, done: frozenset[str] | set[str] = frozenset()) -> di
     changed settings, the error or the last evaluation.
     """
     run = RunDir(cell.run_dir)
-    checkpoint = newest_checkpoint(cell.run_dir) if run.path.is_dir() else None
-    state = read_run_state(checkpoint) if checkpoint is not None else None
-    timesteps = int(state["timesteps"]) if state else 0
-    evaluations = run.evaluations() if run.evaluations_file.is_file() else []
-    last = evaluations[-1] if evaluations else None
-    detail = "" if last is None else f"last validation {last['success']:.0%} / {last['steps']:.1f} at {last['timesteps']:,}"
+    newest = newest_checkpoint_timesteps(cell.run_dir)
+    timesteps = newest[1] if newest else 0
+    last = (run.evaluations() or [None])[-1]
     record = run.sweep_cell()
-    if record is not None:
-        changes = config_changes(cell, record)
-        if not changes:
-            chosen = record.get("chosen", {})
-            detail = (f"chosen {chosen.get('file')}: {chosen.get('success', 0):.1%} / {chosen.get('steps', 0):.2f} "
-                      f"on {record.get('pick_episodes')} validation episodes")  # fmt: skip
-            return {"cell": cell.id, "state": "done", "timesteps": timesteps, "detail": detail}
-        return {"cell": cell.id, "state": "changed", "timesteps": timesteps,
-                "detail": f"finished with other settings ({', '.join(changes)}): the sweep trains it again"}  # fmt: skip
-    if run.sweep_failed_file.is_file():
-        error = json.loads(run.sweep_failed_file.read_text()).get("error", "")
-        return {"cell": cell.id, "state": "failed", "timesteps": timesteps, "detail": error}
-    if checkpoint is not None or run.is_run():
-        detail = detail or "no checkpoint yet: a resume starts it over"
-        return {"cell": cell.id, "state": "in progress", "timesteps": timesteps, "detail": detail}
-    if cell.depends_on is not None and cell.depends_on not in done:
-        return {"cell": cell.id, "state": "waiting", "timesteps": 0, "detail": f"for {cell.depends_on}"}
-    return {"cell": cell.id, "state": "not started", "timesteps": 0, "detail": ""}
+    changes = config_changes(cell, record) if record is not None else []
+    if record is not None and not changes:
+        chosen = record.get("chosen", {})
+        state = "done"
+        detail = (
+            f"chosen {chosen.get('file')}: {chosen.get('success', 0):.1%} / {chosen.get('steps', 0):.2f} "
+            f"on {record.get('pick_episodes')} validation episodes"
+        )
+    elif record is not None:
+        state = "changed"
+        detail = f"finished with other settings ({', '.join(changes)}): the sweep trains it again"
+    elif run.sweep_failed_file.is_file():
+        state = "failed"
+        detail = json.loads(run.sweep_failed_file.read_text()).get("error", "")
+    elif newest is not None or run.is_run():
+        state = "in progress"
+        detail = "no checkpoint yet: a resume starts it over"
+        if last is not None:
+            detail = f"last validation {last['success']:.0%} / {last['steps']:.1f} at {last['timesteps']:,}"
+    elif cell.depends_on is not None and cell.depends_on not in done:
+        state, detail = "waiting", f"for {cell.depends_on}"
+    else:
+        state, detail = "not started", ""
+    return {"cell": cell.id, "state": state, "timesteps": timesteps, "detail": detail}
 
 
 def sweep_status(cells: list[Cell]) -> list[dict[str, Any]]:
