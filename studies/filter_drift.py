@@ -8,8 +8,9 @@ keeping at most half of the in-range edges (RESULTS "The filter's trade-off on v
 whether that holds at the chains' full budgets. Per run, ``comm/kept_edge_fraction`` (the sampled edges of each
 rollout, as MACDPPO logs it) every 100k steps, and the kept fraction of the model the checkpoint rule chose on
 300 validation episodes, acting deterministically (the run's ``sweep_cell.json``). ``--record`` defaults to the
-MACD-RL cells of ``runs/sweeps/table1_current`` and ``runs/sweeps/table2_current``; it writes
-``studies/records/filter_drift.json``, from which the section and ``studies/records/filter_drift.png`` come.
+MACD-RL cells of ``runs/sweeps/table1_current`` and ``runs/sweeps/table2_current``; it merges what it reads into
+``studies/records/filter_drift.json`` (a run it does not read keeps its row), from which the section and
+``studies/records/filter_drift.png`` come.
 """
 
 from __future__ import annotations
@@ -61,7 +62,20 @@ def read_run(run: pathlib.Path) -> dict:
     }
 
 
+def merge(recorded: dict | None, read: dict) -> dict:
+    """A run read again joins its recorded row: the curve keeps the recorded points the logs no longer hold (a
+    run restored from ``models/wip`` has the TensorBoard logs of its later segments only), and the points read now
+    win where both have one. A run whose settings changed (trained again) replaces its row instead."""
+    same = recorded is not None and all(recorded[k] == read[k] for k in ("env", "env_kwargs", "target_kept_fraction"))
+    if not same:
+        return read
+    curve = {int(step): value for step, value in recorded["curve"]}
+    curve.update({int(step): value for step, value in read["curve"]})
+    return {**read, "curve": [[step, curve[step]] for step in sorted(curve)]}
+
+
 def record(runs: list[pathlib.Path]) -> None:
+    """Read the runs' logs into the record. Runs already recorded and not read now keep their rows."""
     folders = []
     for run in runs:
         if (run / "tb").is_dir():
@@ -70,9 +84,11 @@ def record(runs: list[pathlib.Path]) -> None:
             folders += sorted(p for p in run.glob("*_macd_s*") if (p / "tb").is_dir())
     if not folders:
         raise SystemExit(f"no run with TensorBoard logs under {', '.join(map(str, runs))}")
-    rows = {f.name: read_run(f) for f in folders}
-    RECORD.write_text(json.dumps(rows, indent=1) + "\n")
-    print(f"wrote {RECORD} ({len(rows)} runs)")
+    rows = json.loads(RECORD.read_text()) if RECORD.is_file() else {}
+    for folder in folders:
+        rows[folder.name] = merge(rows.get(folder.name), read_run(folder))
+    RECORD.write_text(json.dumps(dict(sorted(rows.items(), key=lambda kv: kv[1]["run"])), indent=1) + "\n")
+    print(f"wrote {RECORD} ({len(folders)} runs read, {len(rows)} in the record)")
 
 
 def plot(rows: dict[str, dict]) -> None:
@@ -104,7 +120,7 @@ def lines(rows: dict[str, dict]) -> list[str]:
         "sampled edges of each rollout, `comm/kept_edge_fraction`) at 100k steps and every million steps after, "
         "and the kept fraction of the model the checkpoint rule chose on 300 validation episodes (seeds 500,000 + "
         "k, acting deterministically). Record: `studies/records/filter_drift.json` (from the runs' TensorBoard "
-        "logs, `--record`); curves: `studies/records/filter_drift.png`. The dashed line is the filter study's "
+        "logs, `--record`, which merges a run's new points into its row and keeps the rows of runs it did not read); curves: `studies/records/filter_drift.png`. The dashed line is the filter study's "
         "condition, at most half of the in-range edges.",
         "",
         "| cell | budget | in training: at 100k | at 1M | at 2M | at 3M | at 4M | last (steps) | chosen model, validation |",

@@ -577,3 +577,28 @@ def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
     (tmp_path / "wip" / "pp3v1_macd_s1" / "sweep_eval.json").write_text(json.dumps(stored))
     with pytest.raises(ValueError, match="different episodes or seeds"):
         chain_progress.evaluation_lines(tmp_path / "wip", spec)
+
+
+def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read(tmp_path, monkeypatch):
+    study = load_script("studies/filter_drift.py")
+    monkeypatch.setattr(study, "RECORD", tmp_path / "filter_drift.json")
+
+    def row(run, curve, target=None, chosen=None):
+        return {"run": run, "env": "navigation", "env_kwargs": {"n_agents": 15}, "target_kept_fraction": target,
+                "curve": curve, "chosen_kept_fraction": chosen, "chosen_timesteps": None}  # fmt: skip
+
+    earlier = {"a_macd_s0": row("runs/a_macd_s0", [[100000, 0.4], [200000, 0.5]]),
+               "b_macd_s0": row("runs/b_macd_s0", [[100000, 0.3]])}  # fmt: skip
+    study.RECORD.write_text(json.dumps(earlier))
+    # b is restored from models/wip: its logs begin at the resumed segment; a is not read at all
+    (tmp_path / "b_macd_s0" / "tb").mkdir(parents=True)
+    monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[200000, 0.35], [300000, 0.2]], chosen=0.25))
+    study.record([tmp_path / "b_macd_s0"])
+    rows = json.loads(study.RECORD.read_text())
+    assert rows["a_macd_s0"] == earlier["a_macd_s0"]
+    assert rows["b_macd_s0"]["curve"] == [[100000, 0.3], [200000, 0.35], [300000, 0.2]]
+    assert rows["b_macd_s0"]["chosen_kept_fraction"] == 0.25
+    # trained again with other settings: the row is replaced, not merged
+    monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[100000, 0.6]], target=0.5))
+    study.record([tmp_path / "b_macd_s0"])
+    assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[100000, 0.6]]
