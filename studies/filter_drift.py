@@ -120,7 +120,8 @@ def lines(rows: dict[str, dict]) -> list[str]:
         "sampled edges of each rollout, `comm/kept_edge_fraction`) at 100k steps and every million steps after, "
         "and the kept fraction of the model the checkpoint rule chose on 300 validation episodes (seeds 500,000 + "
         "k, acting deterministically). Record: `studies/records/filter_drift.json` (from the runs' TensorBoard "
-        "logs, `--record`, which merges a run's new points into its row and keeps the rows of runs it did not read); curves: `studies/records/filter_drift.png`. The dashed line is the filter study's "
+        "logs, `--record`, which merges a run's new points into its row and keeps the rows of runs it did not "
+        "read); curves: `studies/records/filter_drift.png`. The dashed line is the filter study's "
         "condition, at most half of the in-range edges.",
         "",
         "| cell | budget | in training: at 100k | at 1M | at 2M | at 3M | at 4M | last (steps) | chosen model, validation |",
