@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import pathlib
 import platform
 
@@ -17,6 +18,26 @@ def machine() -> str:
 
     cpu = platform.processor() or platform.machine()
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+@contextlib.contextmanager
+def saved_figure(path: pathlib.Path, *grid: int, title: str | None = None, rect=None, **subplots):
+    """``plt.subplots(*grid, **subplots)`` as ``(fig, axes)``, with the Agg backend; on leaving the block the figure
+    gets ``title``, is laid out (inside ``rect``, to leave room for a figure legend) and saved to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(*grid, **subplots)
+    try:
+        yield fig, axes
+        if title is not None:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout(rect=rect)
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def benchmark_parser(doc: str | None) -> argparse.ArgumentParser:

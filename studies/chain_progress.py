@@ -30,7 +30,7 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from results_md import benchmark_parser, publish  # noqa: E402
+from results_md import benchmark_parser, publish, saved_figure  # noqa: E402
 
 from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
@@ -73,23 +73,15 @@ PAPER = {"nav6": "100% / 14.17", "nav15": "99% / 15.13", "nav20": "99% / 17.05",
 
 def plot(curves: dict[str, list[dict]], path: pathlib.Path, title: str, metric: str = "success") -> None:
     """Each cell's validation ``metric`` against env-steps (left) and minutes (right)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for cell, evals in curves.items():
-        line = axes[0].plot([e["timesteps"] for e in evals], [e[metric] for e in evals], marker=".", label=cell)[0]
-        axes[1].plot([e["wall_time_min"] for e in evals], [e[metric] for e in evals], marker=".", color=line.get_color())
-    axes[0].set_xlabel("env-steps at this team size")
-    axes[1].set_xlabel("minutes (wall-clock, one thread, beside one other training run)")
-    axes[0].set_ylabel(f"validation {metric}")
-    axes[0].legend(fontsize=7, ncol=2)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    with saved_figure(path, 1, 2, title=title, figsize=(10, 3.6), sharey=True) as (_, axes):
+        for cell, evals in curves.items():
+            values = [e[metric] for e in evals]
+            line = axes[0].plot([e["timesteps"] for e in evals], values, marker=".", label=cell)[0]
+            axes[1].plot([e["wall_time_min"] for e in evals], values, marker=".", color=line.get_color())
+        axes[0].set_xlabel("env-steps at this team size")
+        axes[1].set_xlabel("minutes (wall-clock, one thread, beside one other training run)")
+        axes[0].set_ylabel(f"validation {metric}")
+        axes[0].legend(fontsize=7, ncol=2)
 
 
 def team_size(cell: str) -> int:
@@ -122,33 +114,27 @@ def score_references() -> None:
 
 def plot_steps(curves: dict[str, list[dict]], path: pathlib.Path) -> None:
     """Validation steps against env-steps, a panel per team size, with the paper's row and REFERENCES' controllers."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     references = json.loads(REFERENCES.read_text())["teams"] if REFERENCES.is_file() else {}
     teams = sorted({team_size(cell) for cell in curves})
-    fig, axes = plt.subplots(1, len(teams), figsize=(3.3 * len(teams), 4.6), sharey=True, squeeze=False)
-    for ax, n in zip(axes[0], teams):
-        for cell, evals in curves.items():
-            if team_size(cell) == n:  # one colour per method in every panel; a superseded cell its own
-                method = "superseded" if "superseded" in cell else cell.split("_")[1]
-                color = {"macd": "C0", "transfer": "C1", "none": "C2"}.get(method, "C3")
-                steps = [e["steps"] for e in evals]
-                ax.plot([e["timesteps"] / 1e6 for e in evals], steps, marker=".", color=color, label=cell)
-        paper = float(PAPER[f"nav{n}"].split("/")[1])
-        ax.axhline(paper, color="black", linestyle="--", linewidth=1, label=f"paper MACD-RL ({paper})")
-        for (name, score), style in zip(references.get(str(n), {}).items(), (":", "-.")):
-            ax.axhline(score["steps"], color="grey", linestyle=style, linewidth=1, label=f"{name}: {score['steps']:.1f}")
-        ax.set_title(f"N = {n}", fontsize=9)
-        ax.set_xlabel("millions of env-steps at this team size", fontsize=8)
-        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
-    axes[0][0].set_ylabel("validation steps (a failure counts 50)", fontsize=8)
-    fig.suptitle("table1_current: steps against training, beside the paper's row and scripted controllers", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    title = "table1_current: steps against training, beside the paper's row and scripted controllers"
+    grid = dict(figsize=(3.3 * len(teams), 4.6), sharey=True, squeeze=False)
+    with saved_figure(path, 1, len(teams), title=title, **grid) as (_, axes):
+        for ax, n in zip(axes[0], teams):
+            for cell, evals in curves.items():
+                if team_size(cell) == n:  # one colour per method in every panel; a superseded cell its own
+                    method = "superseded" if "superseded" in cell else cell.split("_")[1]
+                    color = {"macd": "C0", "transfer": "C1", "none": "C2"}.get(method, "C3")
+                    steps = [e["steps"] for e in evals]
+                    ax.plot([e["timesteps"] / 1e6 for e in evals], steps, marker=".", color=color, label=cell)
+            paper = float(PAPER[f"nav{n}"].split("/")[1])
+            ax.axhline(paper, color="black", linestyle="--", linewidth=1, label=f"paper MACD-RL ({paper})")
+            for (name, score), style in zip(references.get(str(n), {}).items(), (":", "-.")):
+                label = f"{name}: {score['steps']:.1f}"
+                ax.axhline(score["steps"], color="grey", linestyle=style, linewidth=1, label=label)
+            ax.set_title(f"N = {n}", fontsize=9)
+            ax.set_xlabel("millions of env-steps at this team size", fontsize=8)
+            ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.18))
+        axes[0][0].set_ylabel("validation steps (a failure counts 50)", fontsize=8)
 
 
 def reference_lines() -> list[str]:

@@ -32,7 +32,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "benchmarks" / "paper"))
 sys.path.insert(0, str(ROOT / "studies"))
-from results_md import benchmark_parser, machine, publish  # noqa: E402
+from results_md import benchmark_parser, machine, publish, saved_figure  # noqa: E402
 
 from sb3_macd.seeds import VALIDATION_SEED  # noqa: E402
 from sb3_macd.sweeps.tables import LABELS  # noqa: E402
@@ -276,26 +276,18 @@ def _split(controller: dict, n: int) -> str:
 
 
 def figure(record: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for c in record["controllers"]:
-        style = "--" if c["kind"] == "scripted" else "-"
-        t = np.arange(1, len(c["covered_fraction"]) + 1)
-        left.plot(t, 100 * np.array(c["covered_fraction"]), style, label=c["name"])
-        steps, success = np.array(c["steps"]), np.array(c["success"])
-        right.plot(t, [100 * np.mean(success & (steps <= s)) for s in t], style)
-    left.set(xlabel="step", ylabel="landmarks covered (%)", title=f"N={record['team']}: mean covered fraction")
-    right.set(xlabel="step", ylabel="episodes with every landmark covered (%)", title="success by step")
-    for ax in (left, right):
-        ax.grid(alpha=0.3)
-    fig.legend(loc="lower center", ncol=2, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.2, 1, 1))
-    fig.savefig(FIGURE, dpi=110)
-    plt.close(fig)
+    with saved_figure(FIGURE, 1, 2, rect=(0, 0.2, 1, 1), figsize=(11, 4.2)) as (fig, (left, right)):
+        for c in record["controllers"]:
+            style = "--" if c["kind"] == "scripted" else "-"
+            t = np.arange(1, len(c["covered_fraction"]) + 1)
+            left.plot(t, 100 * np.array(c["covered_fraction"]), style, label=c["name"])
+            steps, success = np.array(c["steps"]), np.array(c["success"])
+            right.plot(t, [100 * np.mean(success & (steps <= s)) for s in t], style)
+        left.set(xlabel="step", ylabel="landmarks covered (%)", title=f"N={record['team']}: mean covered fraction")
+        right.set(xlabel="step", ylabel="episodes with every landmark covered (%)", title="success by step")
+        for ax in (left, right):
+            ax.grid(alpha=0.3)
+        fig.legend(loc="lower center", ncol=2, fontsize=7, frameon=False)
 
 
 def main() -> None:

@@ -29,7 +29,7 @@ import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from results_md import benchmark_parser, check_section, update_section  # noqa: E402
+from results_md import benchmark_parser, check_section, saved_figure, update_section  # noqa: E402
 
 from sb3_macd.runs import RunDir, read_jsonl  # noqa: E402
 
@@ -119,37 +119,30 @@ def cell_rows(probe: str) -> list[dict]:
 
 
 def plot(probe: str, rows: list[dict]) -> pathlib.Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), sharey="row", sharex="col")
-    for row in rows:
-        steps = [e["timesteps"] for e in row["evals"]]
-        minutes = [e["wall_time_min"] for e in row["evals"]]
-        success = [e["success"] for e in row["evals"]]
-        reward = [e["reward"] for e in row["evals"]]
-        line = axes[0, 0].plot(steps, success, marker=".", label=f"{row['cell']} ({row['what']})")[0]
-        axes[0, 1].plot(minutes, success, marker=".", color=line.get_color())
-        axes[1, 0].plot(steps, reward, marker=".", color=line.get_color())
-        axes[1, 1].plot(minutes, reward, marker=".", color=line.get_color())
-    for ax in axes[1]:
-        ax.set_xlabel("env-steps" if ax is axes[1, 0] else "minutes (wall-clock, one thread)")
-    lowest = min(e["reward"] for row in rows for e in row["evals"])
-    if lowest < -1.0:  # an early outlier would flatten every curve: cut the axis and say so
-        axes[1, 0].set_ylim(bottom=-1.0)
-        axes[1, 0].text(0.98, 0.04, f"axis cut at -1.0 (lowest point {lowest:.2f})", transform=axes[1, 0].transAxes,
-                        ha="right", fontsize=7)  # fmt: skip
-    axes[0, 0].set_ylabel("validation success")
-    axes[1, 0].set_ylabel("validation reward per step")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=2, frameon=False)
-    fig.suptitle(textwrap.fill(f"{probe}: {PROBES[probe]}", 230), fontsize=8)
-    fig.tight_layout(rect=(0, 0.04 + 0.025 * ((len(rows) + 1) // 2), 1, 1))
     out = RECORDS / f"{probe}.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    rect = (0, 0.04 + 0.025 * ((len(rows) + 1) // 2), 1, 1)  # room for the figure legend below
+    with saved_figure(out, 2, 2, rect=rect, figsize=(14, 7.5), sharey="row", sharex="col") as (fig, axes):
+        for row in rows:
+            steps = [e["timesteps"] for e in row["evals"]]
+            minutes = [e["wall_time_min"] for e in row["evals"]]
+            success = [e["success"] for e in row["evals"]]
+            reward = [e["reward"] for e in row["evals"]]
+            line = axes[0, 0].plot(steps, success, marker=".", label=f"{row['cell']} ({row['what']})")[0]
+            axes[0, 1].plot(minutes, success, marker=".", color=line.get_color())
+            axes[1, 0].plot(steps, reward, marker=".", color=line.get_color())
+            axes[1, 1].plot(minutes, reward, marker=".", color=line.get_color())
+        for ax in axes[1]:
+            ax.set_xlabel("env-steps" if ax is axes[1, 0] else "minutes (wall-clock, one thread)")
+        lowest = min(e["reward"] for row in rows for e in row["evals"])
+        if lowest < -1.0:  # an early outlier would flatten every curve: cut the axis and say so
+            axes[1, 0].set_ylim(bottom=-1.0)
+            axes[1, 0].text(0.98, 0.04, f"axis cut at -1.0 (lowest point {lowest:.2f})",
+                            transform=axes[1, 0].transAxes, ha="right", fontsize=7)  # fmt: skip
+        axes[0, 0].set_ylabel("validation success")
+        axes[1, 0].set_ylabel("validation reward per step")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=2, frameon=False)
+        fig.suptitle(textwrap.fill(f"{probe}: {PROBES[probe]}", 230), fontsize=8)
     return out
 
 

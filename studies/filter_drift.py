@@ -21,7 +21,7 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from results_md import benchmark_parser, publish  # noqa: E402
+from results_md import benchmark_parser, publish, saved_figure  # noqa: E402
 
 RECORD = ROOT / "studies" / "records" / "filter_drift.json"
 FIGURE = ROOT / "studies" / "records" / "filter_drift.png"
@@ -92,24 +92,16 @@ def record(runs: list[pathlib.Path]) -> None:
 
 
 def plot(rows: dict[str, dict]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for name, row in rows.items():
-        budget = row["target_kept_fraction"]
-        label = f"{name} ({'no budget' if budget is None else f'held at {budget}'})"
-        ax.plot([c[0] for c in row["curve"]], [c[1] for c in row["curve"]], marker=".", label=label)
-    ax.axhline(0.5, color="grey", linestyle="--", linewidth=0.8)
-    ax.set_xlabel("env-steps of the cell")
-    ax.set_ylabel("kept fraction of in-range edges\n(sampled, in training)")
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(FIGURE, dpi=110)
-    plt.close(fig)
+    with saved_figure(FIGURE, figsize=(7, 3.6)) as (_, ax):
+        for name, row in rows.items():
+            budget = row["target_kept_fraction"]
+            label = f"{name} ({'no budget' if budget is None else f'held at {budget}'})"
+            ax.plot([c[0] for c in row["curve"]], [c[1] for c in row["curve"]], marker=".", label=label)
+        ax.axhline(0.5, color="grey", linestyle="--", linewidth=0.8)
+        ax.set_xlabel("env-steps of the cell")
+        ax.set_ylabel("kept fraction of in-range edges\n(sampled, in training)")
+        ax.set_ylim(0, 1.05)
+        ax.legend(fontsize=7)
 
 
 def lines(rows: dict[str, dict]) -> list[str]:

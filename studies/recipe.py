@@ -18,7 +18,7 @@ import sys
 sys.path.insert(
     0, str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks")
 )  # results_md (and the paper scripts) beside it
-from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
+from results_md import benchmark_parser, machine, publish, read_tensorboard, saved_figure  # noqa: E402
 
 from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps import load_sweep  # noqa: E402
@@ -73,29 +73,23 @@ def fmt_row(cell: str, method: str, s: dict | None) -> str:
 
 
 def plot(summaries: dict, path: pathlib.Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, method in zip(axes, LABEL):
-        for (cell, m), s in summaries.items():
-            if m != method or s is None:
-                continue
-            small = [e for e in s["evals"] if e["team_size"] != FINAL_TEAM]
-            final = [e for e in s["evals"] if e["team_size"] == FINAL_TEAM]
-            (line,) = ax.plot([e["wall_time_min"] for e in final], [100 * e["success"] for e in final], marker=".", label=cell)
-            ax.plot([e["wall_time_min"] for e in small], [100 * e["success"] for e in small], ls=":", color=line.get_color())
-        ax.axhline(100 * TARGET, color="grey", lw=0.8, ls="--")
-        ax.set(title=f"{LABEL[method]} (dotted: the N=3 stage)", xlabel="wall-clock minutes (1 torch thread)",
-               xlim=(0, 31), ylim=(0, 101))  # fmt: skip
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("validation success (%)")
-    for ax in axes:
-        ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with saved_figure(path, 1, 2, figsize=(11, 4), sharey=True) as (_, axes):
+        for ax, method in zip(axes, LABEL):
+            for (cell, m), s in summaries.items():
+                if m != method or s is None:
+                    continue
+                small = [e for e in s["evals"] if e["team_size"] != FINAL_TEAM]
+                final = [e for e in s["evals"] if e["team_size"] == FINAL_TEAM]
+                minutes, success = [e["wall_time_min"] for e in final], [100 * e["success"] for e in final]
+                (line,) = ax.plot(minutes, success, marker=".", label=cell)
+                minutes, success = [e["wall_time_min"] for e in small], [100 * e["success"] for e in small]
+                ax.plot(minutes, success, ls=":", color=line.get_color())
+            ax.axhline(100 * TARGET, color="grey", lw=0.8, ls="--")
+            ax.set(title=f"{LABEL[method]} (dotted: the N=3 stage)", xlabel="wall-clock minutes (1 torch thread)",
+                   xlim=(0, 31), ylim=(0, 101))  # fmt: skip
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="upper left")
+        axes[0].set_ylabel("validation success (%)")
 
 
 def main() -> None:
