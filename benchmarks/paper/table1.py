@@ -27,7 +27,7 @@ from results_md import benchmark_parser, machine, publish  # noqa: E402
 from sb3_macd.evaluation import EVAL_SEED  # noqa: E402
 from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.serialization import model_design  # noqa: E402
-from sb3_macd.sweeps import newest_checkpoint, paper_tables  # noqa: E402
+from sb3_macd.sweeps import newest_run_state, paper_tables  # noqa: E402
 from sb3_macd.training import VALIDATION_SEED, evaluate_saved_model  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -51,10 +51,8 @@ def model_for(n: int, method: str, wip: pathlib.Path | None) -> tuple[pathlib.Pa
         minutes = json.loads(record.read_text())["wall_time_min"] if record.is_file() else None
         return shipped, f"shipped, {model_design(shipped)} design", minutes
     run = wip / f"nav{n}_{method}_s0" if wip else None
-    if run is not None and (path := newest_checkpoint(run)) is not None:
-        from sb3_macd.runs import read_run_state
-
-        state = read_run_state(path)
+    if run is not None and (newest := newest_run_state(run)) is not None:
+        path, state = newest
         minutes = _chain_minutes(run) + float(state["wall_time_min"])
         return path, f"in training: {state['timesteps'] / 1e6:.2f}M steps", minutes
     return None, "not trained", None

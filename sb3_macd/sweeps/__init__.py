@@ -64,12 +64,12 @@ from sb3_macd.sweeps.tables import (
     sweep_curves_plot,
     sweep_tables,
 )
-from sb3_macd.sweeps.trial import cell_status, finished_record, newest_checkpoint, run_cell, sweep_status
+from sb3_macd.sweeps.trial import cell_status, finished_record, newest_checkpoint, newest_run_state, run_cell, sweep_status
 
 __all__ = [
     "BASELINE", "CHOSEN", "DONE_FILE", "FAILED_FILE", "TABLES", "Cell", "SpecError", "apply_params", "cell_status",
     "cached_evaluation", "evaluate_cell", "finished_record", "how_measured", "load_search", "load_searches",
-    "load_sweep", "newest_checkpoint", "paper_tables", "read_cells", "read_yaml", "ready_cells", "recorded_entries",
-    "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_status", "sweep_tables",
-    "team_label",
+    "load_sweep", "newest_checkpoint", "newest_run_state", "paper_tables", "read_cells", "read_yaml", "ready_cells",
+    "recorded_entries", "resolve_cell_config", "run_cell", "run_search", "run_sweep", "sweep_curves_plot", "sweep_status",
+    "sweep_tables", "team_label",
 ]  # fmt: skip

@@ -16,24 +16,25 @@ from sb3_macd.sweeps.spec import Cell
 from sb3_macd.training import TrainConfig, choose_model, train
 
 
-def newest_checkpoint_timesteps(run_dir: pathlib.Path) -> tuple[pathlib.Path, int] | None:
-    """The checkpoint (or final model) with the most timesteps, to continue from, and its timesteps."""
+def newest_run_state(run_dir: pathlib.Path) -> tuple[pathlib.Path, dict[str, Any]] | None:
+    """The checkpoint (or final model) with the most timesteps, to continue from, and its run state
+    (``timesteps``, ``wall_time_min``, ...)."""
 
     found = []
     run = RunDir(run_dir)
     for path in [*run.checkpoints_dir.glob("*.zip"), run.model_file]:
         state = read_run_state(path) if path.is_file() else None
         if state is not None:
-            found.append((int(state["timesteps"]), path == run.model_file, path))
+            found.append((int(state["timesteps"]), path == run.model_file, path, state))
     if not found:
         return None
-    timesteps, _, path = max(found)
-    return path, timesteps
+    *_, path, state = max(found, key=lambda entry: entry[:2])
+    return path, state
 
 
 def newest_checkpoint(run_dir: pathlib.Path) -> pathlib.Path | None:
     """The checkpoint (or final model) with the most timesteps, to continue from."""
-    newest = newest_checkpoint_timesteps(run_dir)
+    newest = newest_run_state(run_dir)
     return newest[0] if newest else None
 
 
@@ -73,8 +74,8 @@ def cell_status(cell: Cell, done: frozenset[str] | set[str] = frozenset()) -> di
     changed settings, the error or the last evaluation.
     """
     run = RunDir(cell.run_dir)
-    newest = newest_checkpoint_timesteps(cell.run_dir)
-    timesteps = newest[1] if newest else 0
+    newest = newest_run_state(cell.run_dir)
+    timesteps = int(newest[1]["timesteps"]) if newest else 0
     last = (run.evaluations() or [None])[-1]
     record = run.sweep_cell()
     changes = config_changes(cell, record) if record is not None else []
