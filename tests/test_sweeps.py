@@ -403,6 +403,22 @@ def test_pick_reuses_a_finished_cells_choice_only_when_it_still_holds(tmp_path):
     assert pick._sweep_choice(tmp_path, 300, 12) is None  # trained further after the sweep chose
 
 
+def test_pick_finds_a_finished_cells_chosen_model_when_its_checkpoint_was_not_kept(tmp_path):
+    from sb3_macd.runs import RunDir
+
+    pick = load_script("tools/pick.py")
+    run = RunDir(tmp_path)
+    chosen = {"file": "checkpoints/ckpt_4.zip", "timesteps": 4, "success": 0.5, "steps": 30.0}
+    assert pick._chosen_file(run, chosen) is None  # neither the checkpoint nor a cell's copy: pick.py stops
+    (tmp_path / sweeps.DONE_FILE).write_text(json.dumps({"chosen": chosen}))
+    run.chosen_model_file.write_bytes(b"zip")  # a cell restored from models/wip: its chosen model, no checkpoints
+    assert pick._chosen_file(run, chosen) == run.chosen_model_file
+    assert pick._chosen_file(run, {**chosen, "file": "model.zip"}) is None  # the copy is of another candidate
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "ckpt_4.zip").write_bytes(b"zip")
+    assert pick._chosen_file(run, chosen) == tmp_path / "checkpoints" / "ckpt_4.zip"
+
+
 def test_pick_replaces_a_shipped_model_only_when_validation_prefers_the_new_one(tmp_path, monkeypatch):
     pick = load_script("tools/pick.py")
     shipped_zip = tmp_path / "m.zip"

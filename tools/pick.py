@@ -32,7 +32,7 @@ import shutil
 
 from sb3_macd.cli import OneLineErrorParser
 from sb3_macd.envs import task_settings
-from sb3_macd.runs import RunDir
+from sb3_macd.runs import CHOSEN_MODEL_FILE, RunDir
 from sb3_macd.training import (
     VALIDATION_SEED,
     choose_model,
@@ -89,9 +89,12 @@ def main() -> None:
         print(scores)
         if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers {rival}; --replace overrides)")
+    chosen = _chosen_file(run, best)
+    if chosen is None:
+        raise SystemExit(f"not shipped: the chosen {best['file']} is not in {args.run} (nor its {CHOSEN_MODEL_FILE})")
     if args.archive is not None and (HERE / f"{args.name}.zip").is_file():
         archive(HERE, args.name, args.archive)
-    shutil.copy(args.run / best["file"], HERE / f"{args.name}.zip")
+    shutil.copy(chosen, HERE / f"{args.name}.zip")
     shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
     shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")
     stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages]
@@ -108,7 +111,7 @@ def main() -> None:
     note = {"chosen": best, "candidates": scores, "validation_episodes": args.episodes, "validation_seed": VALIDATION_SEED,
             "rule": "highest validation success, then fewest steps"}  # fmt: skip
     (HERE / f"{args.name}.best.json").write_text(json.dumps(note, indent=1))
-    print(f"shipped {args.run / best['file']} as models/{args.name}.zip")
+    print(f"shipped {chosen} as models/{args.name}.zip")
 
 
 def archive(models: pathlib.Path, name: str, dest: pathlib.Path) -> list[str]:
@@ -118,6 +121,17 @@ def archive(models: pathlib.Path, name: str, dest: pathlib.Path) -> list[str]:
     for file_name in moved:
         shutil.move(models / file_name, dest / file_name)
     return moved
+
+
+def _chosen_file(run: RunDir, best: dict) -> pathlib.Path | None:
+    """The file of the chosen candidate; a finished sweep cell's copy of it (``chosen_model.zip``) when the run folder
+    no longer holds it (``tools/keep_wip.py`` keeps a finished cell's chosen model, not its checkpoints)."""
+    path = run.path / best["file"]
+    if path.is_file():
+        return path
+    record = run.sweep_cell()
+    same = record is not None and record.get("chosen", {}).get("file") == best["file"]
+    return run.chosen_model_file if same and run.chosen_model_file.is_file() else None
 
 
 def _sweep_choice(run: pathlib.Path, episodes: int, trained: int) -> tuple[dict, list[dict]] | None:
