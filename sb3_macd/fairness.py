@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from sb3_macd.training.config import DEFAULTS
+
 #: settings that only MACD-RL's filter and VAE read (the other methods ignore them)
 METHOD_POLICY_SETTINGS = {"tau", "edge_fn", "edge_threshold", "kl_norm", "detach_kl", "cognition_dim"}
 METHOD_ALGO_SETTINGS = {
@@ -26,12 +28,13 @@ METHOD_ALGO_SETTINGS = {
 
 def recipe_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """The settings in which configs ``a`` and ``b`` differ, other than the method and its own settings
-    (``"algo_kwargs.n_epochs: 4 != 10"``, ...); empty when they are one recipe."""
+    (``"algo_kwargs.n_epochs: 4 != 10"``, ...); empty when they are one recipe. A setting a config does not name
+    reads as its default (the config was written before the package gained it)."""
     out = []
     for key in sorted(set(a) | set(b)):
         if key == "method":
             continue
-        va, vb = a.get(key), b.get(key)
+        va, vb = a.get(key, DEFAULTS.get(key)), b.get(key, DEFAULTS.get(key))
         if key in ("policy_kwargs", "algo_kwargs") and isinstance(va, dict) and isinstance(vb, dict):
             own = METHOD_POLICY_SETTINGS if key == "policy_kwargs" else METHOD_ALGO_SETTINGS
             for sub in sorted((set(va) | set(vb)) - own):

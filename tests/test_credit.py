@@ -266,6 +266,10 @@ def test_a_pair_must_share_one_recipe_and_budget():
     assert recipe_differences(macd, {**ten, "policy_kwargs": {**macd["policy_kwargs"], "tau": 0.5}}) == [
         f"algo_kwargs.n_epochs: {macd['algo_kwargs']['n_epochs']} != 10"
     ]  # MACD-RL's own settings (the Gumbel temperature) are not the recipe
+    # a config written before the package gained a setting reads as its default; another value is a difference
+    older = {k: v for k, v in macd.items() if k != "uncovered_penalty"}
+    assert recipe_differences(older, {**transfer, "uncovered_penalty": 0.0}) == []
+    assert recipe_differences(older, {**transfer, "uncovered_penalty": 0.5}) == ["uncovered_penalty: 0.0 != 0.5"]
 
 
 @pytest.mark.parametrize("stage", ["navigation_{m}.yaml", "navigation_{m}_finetune.yaml", "predator_prey_{m}.yaml"])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import pathlib
 import shutil
@@ -13,7 +12,7 @@ import torch as th
 
 from sb3_macd.runs import RunDir, atomic_write, read_run_state
 from sb3_macd.sweeps.spec import Cell
-from sb3_macd.training import TrainConfig, choose_model, train
+from sb3_macd.training import DEFAULTS, TrainConfig, choose_model, train
 
 
 def newest_run_state(run_dir: pathlib.Path) -> tuple[pathlib.Path, dict[str, Any]] | None:
@@ -43,14 +42,10 @@ def comparable(config: TrainConfig) -> dict[str, Any]:
     return {k: v for k, v in config.to_dict().items() if k != "torch_threads"}
 
 
-#: every setting's default: a setting the package gained after a cell finished, left at its default, is no change
-DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
-
-
 def config_changes(cell: Cell, record: dict[str, Any]) -> list[str]:
     """The settings in which a finished cell's ``record`` differs from the config the cell has now
     (``"algo_kwargs"``, ...). Settings the record does not name count as unchanged at their default (they were
-    added to the package since)."""
+    added to the package since: ``training.DEFAULTS``)."""
     if not isinstance(record.get("config"), dict):
         return ["config"]
     recorded, now = record["config"], json.loads(json.dumps(comparable(cell.config)))

@@ -28,6 +28,7 @@ from sb3_macd.training.callbacks import (
 )
 from sb3_macd.training.config import (
     CONFIG_DIR,
+    DEFAULTS,
     MERGED,
     METHODS,
     SETTINGS,
@@ -56,7 +57,7 @@ from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, 
 from sb3_macd.training.shaping import CoverageShaping, SuccessBonus
 
 __all__ = [
-    "CONFIG_DIR", "CoverageShaping", "MERGED", "METHODS", "PeriodicCheckpoint", "SETTINGS", "StopOnRequest",
+    "CONFIG_DIR", "CoverageShaping", "DEFAULTS", "MERGED", "METHODS", "PeriodicCheckpoint", "SETTINGS", "StopOnRequest",
     "SuccessBonus", "SuccessProgressBar", "TEAM_SIZE_KEY", "TrainConfig", "TrainingInterrupted", "VALIDATION_SEED",
     "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
     "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",

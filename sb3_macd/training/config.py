@@ -208,6 +208,8 @@ class TrainConfig:
 
 #: the names of a config's settings
 SETTINGS = tuple(f.name for f in dataclasses.fields(TrainConfig))
+#: each setting's plain default: a config written before the package gained a setting reads as this default
+DEFAULTS = {f.name: f.default for f in dataclasses.fields(TrainConfig) if f.default is not dataclasses.MISSING}
 
 
 def _whole(key: str, value: Any) -> int:
