@@ -57,23 +57,23 @@ def stage_steps(model) -> dict[str, Callable[[], th.Tensor]]:
     batch = model._update_inputs()
     idx = th.randperm(batch.size)[: model.batch_size]
     obs = {key: value[idx] for key, value in batch.data.observations.items()}
-    noise = None if batch.edge_noise is None else batch.edge_noise[idx]
+    noise = None if batch.noise is None else batch.noise.rows(idx)
     extractor = policy.features_extractor
     cdn = extractor.cdn
     budget = model.comm_budget()
 
     def cdn_step() -> th.Tensor:
-        out = cdn(obs["obs"], obs["comm"], edge_noise=noise)
+        out = cdn(obs["obs"], obs["comm"], noise=noise)
         return out.hidden.sum() + out.cognition.sum() + out.edges.sum() + out.recon_loss + out.prior_kl
 
     def policy_step() -> th.Tensor:
-        evaluated = policy.evaluate_actions_detailed(obs, batch.actions[idx], edge_noise=noise)
+        evaluated = policy.evaluate_actions_detailed(obs, batch.actions[idx], noise=noise)
         return evaluated.values.sum() + evaluated.agent_log_prob.sum() + evaluated.agent_entropy.sum()
 
     return {
         "entity-set encoder": lambda: cdn.encoder(obs["obs"]).sum(),
         "CDN: posterior, VAE decoder and loss, KL, edges": cdn_step,
-        "node layer and SCN hops": lambda: extractor.communicate(obs, edge_noise=noise).states.sum(),
+        "node layer and SCN hops": lambda: extractor.communicate(obs, noise=noise).states.sum(),
         "actor and critic heads": policy_step,
         "PPO and VAE losses, budget": lambda: model._minibatch_loss(batch, idx, 0.2, None, budget, defaultdict(list))[0],
     }

@@ -1,5 +1,6 @@
-"""Rollout buffers: ``EdgeNoiseRolloutBuffer`` (SB3's dict buffer plus the Gumbel noise of each step's sampled edges)
-and ``AgentRolloutBuffer`` (per-agent rewards, values and GAE), with the per-agent rewards they store."""
+"""Rollout buffers: ``EdgeNoiseRolloutBuffer`` (SB3's dict buffer plus the CDN's draws of each step: the Gumbel noise
+of its sampled edges, and of its cognitions when asked) and ``AgentRolloutBuffer`` (per-agent rewards, values and
+GAE), with the per-agent rewards they store."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import torch as th
 from stable_baselines3.common.buffers import DictRolloutBuffer
 from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
+from sb3_macd.nn.cdn import CDNNoise
+
 
 class EdgeNoiseRolloutBuffer(DictRolloutBuffer):
     """A ``DictRolloutBuffer`` that also stores the logistic noise the CDN drew for each step's edges.
@@ -19,43 +22,57 @@ class EdgeNoiseRolloutBuffer(DictRolloutBuffer):
     its edges, so the update must see the edges the actions were taken with: drawing new edges would change
     the policy's input and make the ratio noise (at N=15, a freshly initialised filter gave approx_kl above 20
     in the first updates). The noise is stored, not the edges: the update recomputes the hard edges
-    ``1[f(KL) + noise > 0]`` from the current f, so the straight-through gradient still reaches f.
+    ``1[f(KL) + noise > 0]`` from the current f, so the straight-through gradient still reaches f. The same holds
+    for the cognitions the SCN reads, ``mu + sigma * eps`` (eq. 12 attends over the sampled cognitions): a fresh
+    ``eps`` in the update changes the policy's input too, so the buffer also keeps ``eps`` when the source gives it.
 
-    :param noise_source: called once per ``add``: the noise of the step's edges, ``(n_envs, N, N)``, or None
+    :param noise_source: called once per ``add``: the step's draws, a :class:`~sb3_macd.nn.cdn.CDNNoise` of arrays
+        (edges ``(n_envs, N, N)``, cognitions ``(n_envs, N, C)`` or None), or None
     """
 
-    noise_source: Callable[[], np.ndarray | None] | None = None
+    noise_source: Callable[[], CDNNoise | None] | None = None
 
     def reset(self) -> None:
         super().reset()
         n = self.obs_shape["comm"][-1]
         self.edge_noise = np.zeros((self.buffer_size, self.n_envs, n, n), dtype=np.float32)
-        self.noise_stored = True
+        self.cognition_noise: np.ndarray | None = None  # allocated at the first step that gives it (C is the net's)
+        self.noise_stored = self.cognition_stored = True
         self.last_indices: np.ndarray | None = None
-        self._flat_noise: np.ndarray | None = None
+        self._flat_noise: CDNNoise | None = None
 
     def add(self, *args: Any, **kwargs: Any) -> None:
         noise = self.noise_source() if self.noise_source is not None else None
-        if noise is None or noise.shape != self.edge_noise.shape[1:]:
+        if noise is None or noise.edges.shape != self.edge_noise.shape[1:]:
             self.noise_stored = False  # e.g. a deterministic rollout: the update then draws fresh noise
         else:
-            self.edge_noise[self.pos] = noise
+            self.edge_noise[self.pos] = noise.edges
+        if noise is None or noise.cognition is None:
+            self.cognition_stored = False
+        else:
+            if self.cognition_noise is None:
+                self.cognition_noise = np.zeros((self.buffer_size, *noise.cognition.shape), dtype=np.float32)
+            self.cognition_noise[self.pos] = noise.cognition
         super().add(*args, **kwargs)
 
     def get(self, batch_size: int | None = None) -> Generator[Any, None, None]:
         if not self.generator_ready:
-            self._flat_noise = self.swap_and_flatten(self.edge_noise)
+            cognition = self.cognition_noise if self.cognition_stored else None
+            self._flat_noise = CDNNoise(
+                self.swap_and_flatten(self.edge_noise), None if cognition is None else self.swap_and_flatten(cognition)
+            )
         yield from super().get(batch_size)
 
     def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> Any:
         self.last_indices = batch_inds
         return super()._get_samples(batch_inds, env)
 
-    def noise_of_last_samples(self) -> np.ndarray | None:
-        """The stored noise in the order of the last batch ``get`` returned (None if any step lacked it)."""
+    def noise_of_last_samples(self) -> CDNNoise | None:
+        """The stored draws in the order of the last batch ``get`` returned: None if any step lacked its edges'
+        noise; the cognitions' None if any step lacked theirs (the update then draws them afresh)."""
         if not self.noise_stored or self._flat_noise is None or self.last_indices is None:
             return None
-        return self._flat_noise[self.last_indices]
+        return self._flat_noise.rows(self.last_indices)
 
 
 class AgentRolloutBuffer(EdgeNoiseRolloutBuffer):

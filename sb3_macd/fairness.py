@@ -23,6 +23,7 @@ METHOD_ALGO_SETTINGS = {
     "tau_final",
     "cost_through_kl",
     "store_edge_noise",
+    "store_cognition_noise",
 }
 
 

@@ -27,6 +27,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_macd.envs.vec import joint_spaces
+from sb3_macd.nn.cdn import CDNNoise
 from sb3_macd.nn.extractor import COMM_MODES, CommOutput, MACDFeaturesExtractor, check_joint_space
 from sb3_macd.nn.heads import CRITICS, AgentHeads, SharedCategoricalDistribution, ValueNorm
 
@@ -173,11 +174,11 @@ class MACDPolicy(ActorCriticPolicy):
 
     # -- one pass through everything ---------------------------------------------------------------
     def _run(
-        self, obs: PyTorchObs, deterministic: bool, edge_noise: th.Tensor | None = None
+        self, obs: PyTorchObs, deterministic: bool, noise: CDNNoise | None = None
     ) -> tuple[SharedCategoricalDistribution, th.Tensor, CommOutput]:
         """Distribution, raw values (team: ``(B, 1)``; agent: normalised ``(B, N)``) and the communication."""
         preprocessed = {key: value.float() for key, value in obs.items()}
-        out = self.features_extractor.communicate(preprocessed, deterministic=deterministic, edge_noise=edge_noise)
+        out = self.features_extractor.communicate(preprocessed, deterministic=deterministic, noise=noise)
         latent_pi, latent_vf = self.mlp_extractor(out.states)
         distribution = self.action_dist.proba_distribution(self.action_net(latent_pi))
         values = self.value_net(latent_vf)
@@ -197,16 +198,16 @@ class MACDPolicy(ActorCriticPolicy):
         """For per-agent rollouts: sampled actions ``(B, N)``, de-normalised agent values and log-probs ``(B, N)``
         (agent critic only)."""
         distribution, values, out = self._run(obs, deterministic=False)
-        self.rollout_edge_noise = None if out.cdn is None else self.features_extractor.cdn.last_edge_noise
+        self.rollout_noise = None if out.cdn is None else self.features_extractor.cdn.last_noise
         actions = distribution.get_actions()
         return actions, self.agent_values(values), distribution.agent_log_prob(actions)
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         distribution, values, out = self._run(obs, deterministic)
         values = self.team_values(values)
-        # The noise of the edges these actions were taken with, for the rollout buffer (other passes, such as
-        # SB3's value bootstrap at a time limit, draw their own noise and must not replace it).
-        self.rollout_edge_noise = None if out.cdn is None or deterministic else self.features_extractor.cdn.last_edge_noise
+        # The draws of the edges and cognitions these actions were taken with, for the rollout buffer (other
+        # passes, such as SB3's value bootstrap at a time limit, draw their own and must not replace them).
+        self.rollout_noise = None if out.cdn is None or deterministic else self.features_extractor.cdn.last_noise
         actions = distribution.get_actions(deterministic=deterministic)
         return actions, values, distribution.log_prob(actions)
 
@@ -221,13 +222,14 @@ class MACDPolicy(ActorCriticPolicy):
         return self.team_values(values), distribution.log_prob(actions), distribution.entropy()
 
     def evaluate_actions_detailed(
-        self, obs: PyTorchObs, actions: th.Tensor, edge_noise: th.Tensor | None = None
+        self, obs: PyTorchObs, actions: th.Tensor, noise: CDNNoise | None = None
     ) -> EvaluatedActions:
         """Values, per-agent log-probabilities and entropies, and the communication internals, in one pass.
 
-        :param edge_noise: the rollout's edge noise (``"cdn"``): the edges are those the actions were taken with
+        :param noise: the rollout's draws (``"cdn"``): the edges (and, when stored, the cognitions) are those the
+            actions were taken with
         """
-        distribution, values, out = self._run(obs, deterministic=False, edge_noise=edge_noise)
+        distribution, values, out = self._run(obs, deterministic=False, noise=noise)
         values = values if self.critic == "agent" else values.flatten()
         return EvaluatedActions(values, distribution.agent_log_prob(actions), distribution.agent_entropy(), out)
 

@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 from torch.utils.tensorboard import SummaryWriter
 
 from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer, per_agent_rewards, reward_scale
+from sb3_macd.nn.cdn import CDNNoise
 from sb3_macd.policies import MACDPolicy
 from sb3_macd.serialization import read_data, safe_custom_objects
 from sb3_macd.update import MACDUpdate
@@ -69,6 +70,11 @@ class MACDPPO(MACDUpdate, PPO):
     :param store_edge_noise: keep the Gumbel noise of the rollout's edges and reuse it in the update, so that
         PPO's ratio compares the actions under the edges they were taken with (:class:`EdgeNoiseRolloutBuffer`).
         False resamples the edges in every pass, as before; kept for that ablation.
+    :param store_cognition_noise: keep the reparameterisation noise of the rollout's cognitions too and reuse it
+        in the update. The SCN reads the sampled cognitions (eq. 12), so without it the update's policy sees
+        other cognitions than the rollout's and PPO's ratio is off 1 at unchanged weights (a mean per-agent
+        ``|log-ratio|`` of 0.017 for the 7v2 model, benchmarks/RESULTS.md "ratio_at_rest"). Off by default for
+        now: the chains in progress were started without it (docs/DESIGN.md).
     :param agent_objective: with per-agent ratios, the clipped objectives of a sample's agents are averaged
         (``"mean"``, MAPPO's) or added up (``"sum"``: the policy term then weighs as much against the value and
         entropy terms of the shared network as the joint ratio's does, whatever N)
@@ -94,6 +100,7 @@ class MACDPPO(MACDUpdate, PPO):
         tau_final: float | None = None,
         cost_through_kl: bool = False,
         store_edge_noise: bool = True,
+        store_cognition_noise: bool = False,
         agent_objective: str = "mean",
         **kwargs: Any,
     ) -> None:
@@ -108,6 +115,9 @@ class MACDPPO(MACDUpdate, PPO):
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
         self.store_edge_noise = bool(store_edge_noise)
+        self.store_cognition_noise = bool(store_cognition_noise)
+        if self.store_cognition_noise and not self.store_edge_noise:
+            raise ValueError("store_cognition_noise=True needs store_edge_noise=True (the buffer keeps both or the edges)")
         self.agent_objective = agent_objective
         #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
@@ -159,14 +169,18 @@ class MACDPPO(MACDUpdate, PPO):
 
     def _attach_noise_source(self) -> None:
         if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer):
-            self.rollout_buffer.noise_source = self._rollout_edge_noise if self.store_edge_noise else None
+            self.rollout_buffer.noise_source = self._rollout_noise if self.store_edge_noise else None
 
-    def _rollout_edge_noise(self) -> np.ndarray | None:
-        """The noise of the edges the policy sampled for the current rollout step (None without a CDN)."""
+    def _rollout_noise(self) -> CDNNoise | None:
+        """The draws of the edges (and, with ``store_cognition_noise``, the cognitions) the policy sampled for the
+        current rollout step, as arrays (None without a CDN)."""
         if not isinstance(self.policy, MACDPolicy) or self.policy.comm_mode != "cdn":
             return None
-        noise = getattr(self.policy, "rollout_edge_noise", None)
-        return None if noise is None else noise.cpu().numpy()
+        noise = getattr(self.policy, "rollout_noise", None)
+        if noise is None:
+            return None
+        keep = self.store_cognition_noise and noise.cognition is not None
+        return CDNNoise(noise.edges.cpu().numpy(), noise.cognition.cpu().numpy() if keep else None)
 
     @staticmethod
     def _wrap_env(env: Any, verbose: int = 0, monitor_wrapper: bool = True) -> Any:

@@ -13,6 +13,7 @@ from stable_baselines3.common.utils import explained_variance
 
 from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer
 from sb3_macd.communication import CommBudget, edge_statistics, expected_messages, in_range_statistics
+from sb3_macd.nn.cdn import CDNNoise
 from sb3_macd.policies import MACDPolicy
 
 
@@ -21,7 +22,7 @@ class UpdateInputs(NamedTuple):
 
     data: Any  #: SB3's ``DictRolloutBufferSamples`` of the whole rollout
     actions: th.Tensor  #: (n, N) long
-    edge_noise: th.Tensor | None  #: the rollout's Gumbel noise of the edges, when stored
+    noise: CDNNoise | None  #: the rollout's draws of the edges (and the cognitions), when stored
     agent_credit: bool  #: per-agent values, advantages and ratios
     targets: th.Tensor  #: the critic's targets: team returns (n,) or normalised agent returns (n, N)
     old_values: th.Tensor  #: the rollout's values, in the targets' units
@@ -87,16 +88,18 @@ class MACDUpdate:
         policy = self.policy
         data = next(self.rollout_buffer.get(batch_size=None))
         actions = data.actions.long()
-        edge_noise = None
+        noise = None
         if isinstance(self.rollout_buffer, EdgeNoiseRolloutBuffer) and policy.comm_mode == "cdn":
             stored = self.rollout_buffer.noise_of_last_samples()
-            edge_noise = None if stored is None else th.as_tensor(stored, device=self.device)
+            if stored is not None:
+                cognition = None if stored.cognition is None else th.as_tensor(stored.cognition, device=self.device)
+                noise = CDNNoise(th.as_tensor(stored.edges, device=self.device), cognition)
         agent_credit = isinstance(self.rollout_buffer, AgentRolloutBuffer) and policy.critic == "agent"
         if not agent_credit:
             old_agent_log_prob = (
-                self._agent_log_probs(data.observations, actions, edge_noise) if self.ratio_mode == "agent" else None
+                self._agent_log_probs(data.observations, actions, noise) if self.ratio_mode == "agent" else None
             )
-            return UpdateInputs(data, actions, edge_noise, False, data.returns, data.old_values, data.advantages,
+            return UpdateInputs(data, actions, noise, False, data.returns, data.old_values, data.advantages,
                                 old_agent_log_prob)  # fmt: skip
         arrays = {
             k: th.as_tensor(v, device=self.device) for k, v in self.rollout_buffer.agent_arrays_of_last_samples().items()
@@ -105,7 +108,7 @@ class MACDUpdate:
         # The critic's targets and old values in the updated normalisation (MAPPO's ValueNorm order).
         targets = policy.value_norm.normalize(arrays["agent_returns"])
         old_values = policy.value_norm.normalize(arrays["agent_values"])
-        return UpdateInputs(data, actions, edge_noise, True, targets, old_values, arrays["agent_advantages"],
+        return UpdateInputs(data, actions, noise, True, targets, old_values, arrays["agent_advantages"],
                             arrays["agent_log_probs"])  # fmt: skip
 
     def _minibatch_loss(
@@ -121,8 +124,8 @@ class MACDUpdate:
         minibatch's statistics to ``logs``."""
         policy = self.policy
         obs = {key: value[idx] for key, value in batch.data.observations.items()}
-        noise = None if batch.edge_noise is None else batch.edge_noise[idx]
-        evaluated = policy.evaluate_actions_detailed(obs, batch.actions[idx], edge_noise=noise)
+        noise = None if batch.noise is None else batch.noise.rows(idx)
+        evaluated = policy.evaluate_actions_detailed(obs, batch.actions[idx], noise=noise)
         advantages = batch.advantages[idx]  # (B,) team, or (B, N) per agent
         if self.normalize_advantage and len(advantages) > 1:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
@@ -232,13 +235,13 @@ class MACDUpdate:
 
     @th.no_grad()
     def _agent_log_probs(
-        self, observations: dict[str, th.Tensor], actions: th.Tensor, edge_noise: th.Tensor | None = None
+        self, observations: dict[str, th.Tensor], actions: th.Tensor, noise: CDNNoise | None = None
     ) -> th.Tensor:
         """Per-agent log-probabilities of the rollout's actions under the (not yet updated) policy."""
         chunks = []
         for start in range(0, len(actions), self.batch_size):
             part = slice(start, start + self.batch_size)
             obs = {key: value[part] for key, value in observations.items()}
-            noise = None if edge_noise is None else edge_noise[part]
-            chunks.append(self.policy.evaluate_actions_detailed(obs, actions[part], edge_noise=noise).agent_log_prob)
+            rows = None if noise is None else noise.rows(part)
+            chunks.append(self.policy.evaluate_actions_detailed(obs, actions[part], noise=rows).agent_log_prob)
         return th.cat(chunks)

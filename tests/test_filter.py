@@ -320,3 +320,28 @@ def test_a_warm_start_across_critic_kinds_keeps_the_actor_and_starts_the_critic_
     )
     with pytest.raises(ValueError, match="shapes differ"):
         warm_start(wider, team)  # another network: one line, not torch's size-mismatch traceback
+
+
+def _approx_kls_at_rest(store_cognition_noise: bool) -> list[float]:
+    """approx_kl of each update with learning rate 0 (the current design: entity sets, a value per agent)."""
+    model = MACDPPO("MACDPolicy", nav(4, 6), n_steps=32, batch_size=64, n_epochs=2, seed=0, learning_rate=0.0,
+                    store_cognition_noise=store_cognition_noise,
+                    policy_kwargs=dict(hidden_dim=16, cognition_dim=4, kl_norm=False, ortho_init=False))  # fmt: skip
+    logs = []
+    model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
+    model.learn(4 * 32 * 3)
+    return logs
+
+
+def test_the_update_sees_the_cognitions_the_rollout_sampled():
+    # The SCN reads the sampled cognitions mu + sigma * eps: with the rollout's eps replayed, PPO's ratio is 1 at
+    # unchanged weights (kl_norm off: its running mean moves in training passes); with a fresh eps it is not
+    # (ortho_init off: SB3 scales the action head by 0.01, which would leave the logits all but flat).
+    replayed, fresh = _approx_kls_at_rest(True), _approx_kls_at_rest(False)
+    assert max(replayed) < 1e-6, replayed
+    assert min(fresh) > 1e-3, fresh
+
+
+def test_store_cognition_noise_needs_the_edges_noise():
+    with pytest.raises(ValueError, match="store_edge_noise"):
+        MACDPPO("MACDPolicy", nav(1, 3), store_cognition_noise=True, store_edge_noise=False)

@@ -69,6 +69,17 @@ def gumbel_keep(margin: th.Tensor, tau: float, hard: bool = True, noise: th.Tens
     return (soft > 0.5).to(soft.dtype) - soft.detach() + soft
 
 
+class CDNNoise(NamedTuple):
+    """The random draws of one sampling CDN pass, which a rollout keeps so that the update can replay them."""
+
+    edges: th.Tensor  #: logistic noise of the edge samples, (B, N, N)
+    cognition: th.Tensor | None = None  #: reparameterisation noise of the cognitions, (B, N, C); None: drawn afresh
+
+    def rows(self, index: th.Tensor | slice) -> CDNNoise:
+        """The draws of the samples ``index`` (a minibatch)."""
+        return CDNNoise(self.edges[index], None if self.cognition is None else self.cognition[index])
+
+
 class CDNOutput(NamedTuple):
     """What the CDN hands to the rest of the policy."""
 
@@ -173,8 +184,8 @@ class CognitionDifferenceNetwork(nn.Module):
         #: edges when acting deterministically: "argmax" (keep iff f(x) > 0) or "sample" (Gumbel samples, as in
         #: training; the cognition is still the posterior mean). Set by the evaluation, not saved with the model.
         self.deterministic_edges = "argmax"
-        #: the logistic noise of the last sampled edges (read by MACDPPO's rollout buffer)
-        self.last_edge_noise: th.Tensor | None = None
+        #: the draws of the last sampling pass that drew its own (read by MACDPPO's rollout buffer)
+        self.last_noise: CDNNoise | None = None
         self.kl_norm = bool(kl_norm)
         self.kl_norm_momentum = float(kl_norm_momentum)
         self.detach_kl = bool(detach_kl)
@@ -206,23 +217,25 @@ class CognitionDifferenceNetwork(nn.Module):
         return x / self.kl_scale
 
     def forward(
-        self, obs: th.Tensor, comm: th.Tensor, deterministic: bool = False, edge_noise: th.Tensor | None = None
+        self, obs: th.Tensor, comm: th.Tensor, deterministic: bool = False, noise: CDNNoise | None = None
     ) -> CDNOutput:
         """
         :param obs: per-agent observations, shape ``(B, N, D)``
         :param comm: communication adjacency (1 = in range, diagonal ignored), shape ``(B, N, N)``
         :param deterministic: use the posterior mean and the argmax edges instead of samples
-        :param edge_noise: the logistic noise of the edge samples, ``(B, N, N)``: MACDPPO passes the noise of
-            the rollout, so that the update evaluates the rollout's actions under the edges they were taken with.
-            Drawn afresh (and kept in ``last_edge_noise``) when None.
+        :param noise: the draws of the edge samples and the cognitions: MACDPPO passes the rollout's, so that the
+            update evaluates the rollout's actions under the edges and cognitions they were taken with. Drawn
+            afresh (and kept in ``last_noise``) when None; a ``cognition`` of None draws the cognitions afresh.
         """
         hidden = self.encoder(obs)
         mu, logvar = self.posterior(hidden).chunk(2, dim=-1)
         logvar = logvar.clamp(*self.logvar_range)
+        eps = None
         if deterministic:
             cognition = mu
         else:
-            cognition = mu + (0.5 * logvar).exp() * th.randn_like(mu)
+            eps = th.randn_like(mu) if noise is None or noise.cognition is None else noise.cognition
+            cognition = mu + (0.5 * logvar).exp() * eps
         recon = self.decoder(cognition)
         if self.obs_layout is None:
             recon_loss = (recon - obs).pow(2).sum(-1).mean()
@@ -237,11 +250,12 @@ class CognitionDifferenceNetwork(nn.Module):
             keep = (margin > 0).to(obs.dtype)
         elif deterministic:  # sampled edges with fresh noise, for acting
             keep = gumbel_keep(margin, self.tau)
-        else:
-            if edge_noise is None:
-                edge_noise = logistic_noise(margin)
-                self.last_edge_noise = edge_noise.detach()
+        elif noise is None:
+            edge_noise = logistic_noise(margin)
+            self.last_noise = CDNNoise(edge_noise.detach(), eps)
             keep = gumbel_keep(margin, self.tau, noise=edge_noise)
+        else:
+            keep = gumbel_keep(margin, self.tau, noise=noise.edges)
         n = obs.shape[1]
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         edges = keep * comm * (1.0 - eye) + eye

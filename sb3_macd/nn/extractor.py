@@ -9,7 +9,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from sb3_macd.nn.cdn import CDNOutput, CognitionDifferenceNetwork
+from sb3_macd.nn.cdn import CDNNoise, CDNOutput, CognitionDifferenceNetwork
 from sb3_macd.nn.entities import EntitySetEncoder
 from sb3_macd.nn.layers import mlp
 from sb3_macd.nn.scn import SoftCommunicationNetwork
@@ -92,7 +92,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         self.scn = SoftCommunicationNetwork(hidden_dim, n_heads, n_hops)
 
     def communicate(
-        self, observations: dict[str, th.Tensor], deterministic: bool = False, edge_noise: th.Tensor | None = None
+        self, observations: dict[str, th.Tensor], deterministic: bool = False, noise: CDNNoise | None = None
     ) -> CommOutput:
         obs, comm = observations["obs"], observations["comm"]
         if obs.shape[-1] != self.obs_dim:
@@ -101,7 +101,7 @@ class MACDFeaturesExtractor(BaseFeaturesExtractor):
         eye = th.eye(n, dtype=obs.dtype, device=obs.device)
         cdn_out = None
         if self.comm == "cdn":
-            cdn_out = self.cdn(obs, comm, deterministic=deterministic, edge_noise=edge_noise)
+            cdn_out = self.cdn(obs, comm, deterministic=deterministic, noise=noise)
             nodes = self.node(th.cat([cdn_out.hidden, cdn_out.cognition], dim=-1))
             edges = cdn_out.edges
         else:
