@@ -618,3 +618,13 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[100000, 0.6]], target=0.5))
     study.record([tmp_path / "b_macd_s0"])
     assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[100000, 0.6]]
+
+
+def test_the_cognition_noise_study_tables_evaluations_and_update_sizes():
+    study = load_script("studies/cognition_noise.py")
+    row = {"run": "runs/x", "evaluations": [{"timesteps": 100000, "success": 0.88, "steps": 41.92}],
+           "train/approx_kl": [0.01, 0.02, 0.3, 0.004], "train/clip_fraction": [0.1, 0.2, 0.3, 0.05]}  # fmt: skip
+    starts = {"macd": {"success": 100.0, "steps": 15.64}}
+    table = study.lines({"runs": {"probe": row}, "starts": starts})
+    assert table[-3] == "| probe | 88% / 41.92 | - | 4 | 0.0150 | 0.300 | 25% | 0.150 |"
+    assert table[-1].endswith("validation episodes): macd 100% / 15.64.")
