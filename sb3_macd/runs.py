@@ -248,11 +248,22 @@ def claim_run_dir(run_dir: pathlib.Path, resume: str | os.PathLike | None, overw
 
 
 def read_jsonl(path: str | pathlib.Path) -> list[dict[str, Any]]:
-    """The records of a JSON-lines file such as ``evaluations.jsonl`` ([] if there is none yet)."""
+    """The records of a JSON-lines file such as ``evaluations.jsonl`` ([] if there is none yet). A last line that
+    is not JSON and lacks its newline is an append a kill cut short: it is left out (a bad line elsewhere is an
+    error)."""
     path = pathlib.Path(path)
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    text = path.read_text()
+    lines = [line for line in text.splitlines() if line.strip()]
+    records = [json.loads(line) for line in lines[:-1]]
+    if lines:
+        try:
+            records.append(json.loads(lines[-1]))
+        except json.JSONDecodeError:
+            if text.endswith("\n"):
+                raise
+    return records
 
 
 def truncate_evaluations(run_dir: pathlib.Path, timesteps: int) -> None:

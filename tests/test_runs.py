@@ -109,6 +109,17 @@ def _wait_for(path_glob, root, timeout=120.0):
     raise AssertionError(f"{path_glob} never appeared under {root}")
 
 
+def test_an_evaluation_line_a_kill_cut_short_is_left_out_and_a_bad_line_is_an_error(tmp_path):
+    path = tmp_path / "evaluations.jsonl"
+    path.write_text('{"timesteps": 100}\n{"timesteps": 200}\n{"timeste')  # killed mid-append
+    assert [r["timesteps"] for r in read_jsonl(path)] == [100, 200]
+    path.write_text('{"timesteps": 100}\n{"timesteps": 200}')  # whole, only its newline missing
+    assert [r["timesteps"] for r in read_jsonl(path)] == [100, 200]
+    path.write_text('{"timesteps": 100}\n{"timeste\n{"timesteps": 300}\n')
+    with pytest.raises(json.JSONDecodeError):
+        read_jsonl(path)
+
+
 @pytest.mark.parametrize("delays", [(0.0, 0.7), (0.3, 1.5)])
 def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, delays):
     total = 1536

@@ -138,7 +138,8 @@ def run_cell(
         done = _train_and_choose(cell, pick_episodes, report, progress, train_options)
     except Exception as error:  # not BaseException: Tune ends a trial's thread with SystemExit
         cell.run_dir.mkdir(parents=True, exist_ok=True)
-        RunDir(cell.run_dir).sweep_failed_file.write_text(json.dumps({"error": f"{type(error).__name__}: {error}"}))
+        failed = json.dumps({"error": f"{type(error).__name__}: {error}"}).encode()
+        atomic_write(RunDir(cell.run_dir).sweep_failed_file, failed)
         raise
     report({**done["result"], "done": True})
     return done

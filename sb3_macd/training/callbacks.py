@@ -19,7 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from tqdm.auto import tqdm
 
 from sb3_macd.evaluation import run_episodes
-from sb3_macd.runs import RunDir, Segments, StopRequest, save_checkpoint
+from sb3_macd.runs import RunDir, Segments, StopRequest, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
 from sb3_macd.training.config import TrainConfig
 
@@ -105,7 +105,7 @@ class ValidationEvaluation(BaseCallback):
         if self.best is None or key >= tuple(self.best["key"]):
             self.best = {"key": list(key), **summary}
             save_checkpoint(self.model, self.run_dir.best_model_file, self.run_state())
-            self.run_dir.best_record_file.write_text(json.dumps(self.best, indent=1))
+            atomic_write(self.run_dir.best_record_file, json.dumps(self.best, indent=1).encode())
         if self.on_evaluation is not None:
             self.on_evaluation(summary)
         if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
