@@ -254,6 +254,14 @@ def test_evaluation_tables_carry_the_message_columns():
         assert "messages" in table and "candidates" in table and "kept fraction" in table
 
 
+def _approx_kl_per_update(model: MACDPPO) -> list[float]:
+    """``train/approx_kl`` of each of the updates of three rollouts of 4 envs x 32 steps."""
+    logs = []
+    model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
+    model.learn(4 * 32 * 3)
+    return logs
+
+
 def _approx_kls(store_noise: bool) -> list[float]:
     from sb3_macd.training import warm_start
 
@@ -271,10 +279,7 @@ def _approx_kls(store_noise: bool) -> list[float]:
         policy_kwargs=dict(critic="team", obs_layout=None),
     )
     warm_start(model, MACDPPO.load(PRE_FILTER_MODEL, env=env))  # a trained policy, a fresh f
-    logs = []
-    model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
-    model.learn(4 * 32 * 3)
-    return logs
+    return _approx_kl_per_update(model)
 
 
 def test_the_update_sees_the_edges_the_rollout_sampled():
@@ -327,10 +332,7 @@ def _approx_kls_at_rest(store_cognition_noise: bool) -> list[float]:
     model = MACDPPO("MACDPolicy", nav(4, 6), n_steps=32, batch_size=64, n_epochs=2, seed=0, learning_rate=0.0,
                     store_cognition_noise=store_cognition_noise,
                     policy_kwargs=dict(hidden_dim=16, cognition_dim=4, kl_norm=False, ortho_init=False))  # fmt: skip
-    logs = []
-    model.train = (lambda train: lambda: (train(), logs.append(model.logger.name_to_value["train/approx_kl"])))(model.train)
-    model.learn(4 * 32 * 3)
-    return logs
+    return _approx_kl_per_update(model)
 
 
 def test_the_update_sees_the_cognitions_the_rollout_sampled():
