@@ -36,8 +36,8 @@ DEFAULT_MODELS = [
     "models/navigation_n15_macd.zip",
     "models/navigation_n20_macd.zip",
     "models/navigation_n15_transfer.zip",
-    "models/wip/table2_current/pp5v2_macd_s0/chosen_model.zip",
-    "models/wip/table2_current/pp7v2_macd_s0/chosen_model.zip",
+    "models/wip/probe_starts/pp5v2_macd_s0.zip",
+    "models/wip/probe_starts/pp7v2_macd_s0.zip",
 ]
 CLIP = 0.2  # the configs' clip range
 

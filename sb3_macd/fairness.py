@@ -24,6 +24,7 @@ METHOD_ALGO_SETTINGS = {
     "cost_through_kl",
     "store_edge_noise",
     "store_cognition_noise",
+    "separate_gate_clip",
 }
 
 

@@ -75,6 +75,12 @@ class MACDPPO(MACDUpdate, PPO):
         other cognitions than the rollout's and PPO's ratio is off 1 at unchanged weights (a mean per-agent
         ``|log-ratio|`` of 0.017 for the 7v2 model, benchmarks/RESULTS.md "ratio_at_rest"). Off by default for
         now: the chains in progress were started without it (docs/DESIGN.md).
+    :param separate_gate_clip: clip the gradient of the CDN's map f (two scalars in the monotone f) to
+        ``max_grad_norm`` on its own, and the rest of the network's as SB3 clips a whole policy. f's threshold is
+        shared by every edge of the batch, so its straight-through gradient sums over them all: at 7v2 its norm was
+        412 against the network's 0.6, and one global clip scaled every other gradient by about 1/800, which with
+        Adam gave updates 50 to 100 times TRANSFER's approx_kl (benchmarks/RESULTS.md "update_drift"). With it, the
+        network's gradient is clipped exactly as TRANSFER's is. Off by default for now, as ``store_cognition_noise``.
     :param agent_objective: with per-agent ratios, the clipped objectives of a sample's agents are averaged
         (``"mean"``, MAPPO's) or added up (``"sum"``: the policy term then weighs as much against the value and
         entropy terms of the shared network as the joint ratio's does, whatever N)
@@ -101,6 +107,7 @@ class MACDPPO(MACDUpdate, PPO):
         cost_through_kl: bool = False,
         store_edge_noise: bool = True,
         store_cognition_noise: bool = False,
+        separate_gate_clip: bool = False,
         agent_objective: str = "mean",
         **kwargs: Any,
     ) -> None:
@@ -116,6 +123,7 @@ class MACDPPO(MACDUpdate, PPO):
         self.cost_through_kl = bool(cost_through_kl)
         self.store_edge_noise = bool(store_edge_noise)
         self.store_cognition_noise = bool(store_cognition_noise)
+        self.separate_gate_clip = bool(separate_gate_clip)
         if self.store_cognition_noise and not self.store_edge_noise:
             raise ValueError("store_cognition_noise=True needs store_edge_noise=True (the buffer keeps both or the edges)")
         self.agent_objective = agent_objective

@@ -70,12 +70,32 @@ class MACDUpdate:
                     break
                 policy.optimizer.zero_grad()
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+                norms = self._clip_gradients()
+                logs["grad_norm"].append(norms[0])
+                if norms[1] is not None:
+                    logs["gate_grad_norm"].append(norms[1])
                 policy.optimizer.step()
             self._n_updates += 1
             if stop:
                 break
         self._record_update(batch, logs, approx_kl_divs, loss, clip_range, clip_range_vf, tau, budget)
+
+    def _clip_gradients(self) -> tuple[float, float | None]:
+        """Clip the gradients to ``max_grad_norm``: all at once (SB3's), or, with ``separate_gate_clip``, the CDN's
+        map f apart from the rest; return the norms before clipping of the whole policy's gradient and of f's (None
+        without a CDN)."""
+        policy = self.policy
+        gate = list(policy.features_extractor.cdn.edge_fn.parameters()) if policy.comm_mode == "cdn" else []
+        gate_grads = [p.grad for p in gate if p.grad is not None]
+        gate_norm = th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in gate_grads])) if gate_grads else None
+        if not (self.separate_gate_clip and gate):
+            total = th.nn.utils.clip_grad_norm_(policy.parameters(), self.max_grad_norm)
+            return total.item(), None if gate_norm is None else gate_norm.item()
+        ids = {id(p) for p in gate}
+        rest = th.nn.utils.clip_grad_norm_([p for p in policy.parameters() if id(p) not in ids], self.max_grad_norm)
+        th.nn.utils.clip_grad_norm_(gate, self.max_grad_norm)
+        total = rest if gate_norm is None else th.sqrt(rest**2 + gate_norm**2)
+        return total.item(), None if gate_norm is None else gate_norm.item()
 
     def comm_budget(self) -> CommBudget:
         """The communication cost and budget of this update, from the model's settings and multiplier."""
@@ -208,6 +228,10 @@ class MACDUpdate:
         record("train/clip_fraction", np.mean(logs["clip"]))
         record("train/loss", loss.item())
         record("train/explained_variance", explained_var)
+        if logs["grad_norm"]:
+            record("train/grad_norm", np.mean(logs["grad_norm"]))  # before clipping
+        if logs["gate_grad_norm"]:
+            record("comm/gate_grad_norm", np.mean(logs["gate_grad_norm"]))
         if logs["cd"]:
             record("train/cd_loss", np.mean(logs["cd"]))
             record("train/cd_recon", np.mean(logs["recon"]))

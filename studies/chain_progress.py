@@ -56,6 +56,10 @@ SPEC_TABLE2 = ROOT / "studies" / "sweeps" / "table2_current.yaml"
 NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
+#: MACD-RL cells trained with one global gradient clip, which f's gradient held (RESULTS "update_drift"): Table II's
+#: whole MACD-RL chain as far as it ran, and Table I's first nav29 cell
+GLOBAL_CLIP_TABLE1 = ROOT / "studies" / "records" / "table1_current_global_clip"
+GLOBAL_CLIP_TABLE2 = ROOT / "studies" / "records" / "table2_current_global_clip"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
     "current design, chain start": [
@@ -171,12 +175,13 @@ def progress_lines(curves: dict[str, list[dict]]) -> list[str]:
     return lines
 
 
-def cell_folders(wip: pathlib.Path, superseded: pathlib.Path, why: str) -> dict[str, pathlib.Path]:
-    """Each cell's record folder by its label: the chain's own (``wip``), and its superseded cells' (kept in
-    ``superseded``), labelled with ``why``."""
+def cell_folders(wip: pathlib.Path, *superseded: tuple[pathlib.Path, str]) -> dict[str, pathlib.Path]:
+    """Each cell's record folder by its label: the chain's own (``wip``), and its superseded cells' (each
+    ``(folder, why)``: kept in ``folder``, labelled with ``why``)."""
     folders = {path.name: path for path in sorted(wip.glob("*")) if (path / "evaluations.jsonl").is_file()}
-    for path in sorted(superseded.glob("*")):
-        folders[f"{path.name} ({why}, superseded)"] = path
+    for folder, why in superseded:
+        for path in sorted(folder.glob("*")):
+            folders[f"{path.name} ({why}, superseded)"] = path
     return folders
 
 
@@ -253,7 +258,7 @@ def start_lines() -> list[str]:
 
 
 def table1_lines(write_plot: bool) -> list[str]:
-    folders = cell_folders(WIP, TARGET40, "kept held at 0.4")
+    folders = cell_folders(WIP, (TARGET40, "kept held at 0.4"), (GLOBAL_CLIP_TABLE1, "one global gradient clip"))
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
@@ -285,22 +290,32 @@ def table1_lines(write_plot: bool) -> list[str]:
     return lines
 
 
-def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path) -> list[str]:
+def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path, superseded: pathlib.Path | None = None) -> list[str]:
     """The paper's table of the teams whose cells have all ended, for every method and seed of the spec, each
     chosen model on the evaluation seeds (``sweep_eval.json``, written by ``evaluate.py --sweep`` and kept by
-    tools/keep_wip.py); teams still running are left out, so no row mixes ended and missing seeds."""
+    tools/keep_wip.py); teams still running are left out, so no row mixes ended and missing seeds. With
+    ``superseded``: the table as it stood with the superseded cells kept there in place of the chain's own."""
     spec = read_yaml(spec_path, "sweep spec")
-    entries, measured = recorded_entries(sorted(wip.glob("*")), spec["methods"], spec["seeds"])
+    folders = sorted(wip.glob("*"))
+    if superseded is not None:
+        replaced = {path.name for path in superseded.glob("*")}
+        folders = [f for f in folders if f.name not in replaced] + sorted(superseded.glob("*"))
+    entries, measured = recorded_entries(folders, spec["methods"], spec["seeds"])
     if not entries:
         return []
     paper = {team[2:]: steps for team, steps in PAPER.items() if team.startswith("pp")}
     _, text = paper_tables(entries, "markdown", titles=False, columns={"paper MACD-RL steps": paper})
     episodes, seed = measured
+    where = f"the episodes are kept in `{shown(wip)}/<cell>/sweep_eval.json`"
+    if superseded is None:
+        intro = "Teams whose cells have all ended, every method and seed, on the evaluation seeds"
+    else:
+        intro = (f"Superseded: the same table with the MACD-RL cells of `{shown(superseded)}/` (one global gradient "
+                 "clip, RESULTS \"update_drift\"), as it stood before that chain was trained again")  # fmt: skip
+        where += f" and `{shown(superseded)}/<cell>/sweep_eval.json`"
     return [
         "",
-        "Teams whose cells have all ended, every method and seed, on the evaluation seeds (`python evaluate.py "
-        f"--sweep runs/sweeps/{wip.name}`; the episodes are kept in `{shown(wip)}/<cell>/sweep_eval.json`): "
-        + how_measured(entries, episodes, seed),
+        f"{intro} (`python evaluate.py --sweep runs/sweeps/{wip.name}`; {where}): " + how_measured(entries, episodes, seed),
         "",
         *text.splitlines(),
     ]
@@ -311,7 +326,7 @@ def shown(path: pathlib.Path) -> str:
 
 
 def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
-    folders = cell_folders(records, NOBUDGET, "no budget")
+    folders = cell_folders(records, (NOBUDGET, "no budget"), (GLOBAL_CLIP_TABLE2, "one global gradient clip"))
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     ended = {label: json.loads((f / "sweep_cell.json").read_text()) for label, f in folders.items()
              if (f / "sweep_cell.json").is_file()}  # fmt: skip
@@ -326,7 +341,10 @@ def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
         "curves (steps to capture): `studies/records/table2_current.png`. The tables come when a team's cells have "
         "all ended (`python evaluate.py --sweep runs/sweeps/table2_current`). MACD-RL holds the kept fraction at "
         "0.5; its first 3v1 cell, run without a budget (kept every edge), is labelled superseded "
-        "(`studies/records/table2_current_nobudget/`).",
+        "(`studies/records/table2_current_nobudget/`). Its cells run with f's gradient clipped on its own and the "
+        'cognitions replayed (`predator_prey_macd.yaml`, RESULTS "update_drift"), trained again from 3v1; its first '
+        "chain, with one global clip, is labelled superseded (`studies/records/table2_current_global_clip/`). The "
+        "other methods' cells stand: without f their updates are the same with or without those settings.",
         "",
         *progress_lines(curves),
     ]
@@ -346,6 +364,7 @@ def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
                 f"| {chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} |"
             )
     lines += evaluation_lines(records, SPEC_TABLE2)
+    lines += evaluation_lines(records, SPEC_TABLE2, superseded=GLOBAL_CLIP_TABLE2)
     if write_plot and curves:
         title = "table2_current: predator-prey against the evading prey, one chain per method and seed"
         plot(curves, ROOT / "studies" / "records" / "table2_current.png", title, metric="steps")

@@ -6,7 +6,8 @@
 
 The probe (``studies/sweeps/cognition_noise_7v2.yaml``) is Table II's 7v2 MACD-RL seed-0 cell again with
 ``store_cognition_noise=True``, for its first 200k steps: the same start, config and seed. Its control is that
-cell itself (``runs/sweeps/table2_current/pp7v2_macd_s0``, which ran without the flag), up to the same steps;
+cell itself (``runs/superseded/table2_current/pp7v2_macd_s0``, which ran without the flag; superseded since, its
+records in ``studies/records/table2_current_global_clip/``), up to the same steps;
 TRANSFER's and no communication's seed-0 cells of 7v2 are beside them for scale. Per run: validation success and
 steps every 100k steps (50 episodes, seeds 500,000 + k) and the PPO updates' ``train/approx_kl`` and
 ``train/clip_fraction`` up to 200k steps. Writes ``studies/records/cognition_noise_7v2.json`` and the
@@ -31,13 +32,13 @@ RECORD = ROOT / "studies" / "records" / "cognition_noise_7v2.json"
 UP_TO = 200_000
 RUNS = {
     "MACD-RL, cognitions replayed (the probe)": "runs/sweeps/cognition_noise_7v2/pp7v2_replay_macd_s0",
-    "MACD-RL, cognitions drawn afresh (the Table II cell)": "runs/sweeps/table2_current/pp7v2_macd_s0",
+    "MACD-RL, cognitions drawn afresh (the Table II cell)": "runs/superseded/table2_current/pp7v2_macd_s0",
     "TRANSFER (the Table II cell)": "runs/sweeps/table2_current/pp7v2_transfer_s0",
     "no communication (the Table II cell)": "runs/sweeps/table2_current/pp7v2_none_s0",
 }
 KEYS = ("train/approx_kl", "train/clip_fraction")
 #: the 5v2 cells' chosen models every 7v2 cell starts from, run at 7v2 before any training there
-STARTS = {method: f"models/wip/table2_current/pp5v2_{method}_s0/chosen_model.zip" for method in ("macd", "transfer", "none")}
+STARTS = {method: f"models/wip/probe_starts/pp5v2_{method}_s0.zip" for method in ("macd", "transfer", "none")}
 START_EPISODES = 100
 
 

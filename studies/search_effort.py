@@ -27,10 +27,13 @@ from sb3_macd.sweeps import load_sweep  # noqa: E402
 PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
 #: cells a chain ran and then superseded (a setting changed by a rule's follow-through), kept as records: they are
 #: trials their method got, though the spec no longer names them
+RECORDS = ROOT / "studies" / "records"
 SUPERSEDED = {
-    ROOT / "studies" / "sweeps" / "table1_current.yaml": ROOT / "studies" / "records" / "table1_current_target40",
-    ROOT / "studies" / "sweeps" / "table2_current.yaml": ROOT / "studies" / "records" / "table2_current_nobudget",
-}
+    ROOT / "studies" / "sweeps" / "table1_current.yaml": [RECORDS / "table1_current_target40",
+                                                          RECORDS / "table1_current_global_clip"],
+    ROOT / "studies" / "sweeps" / "table2_current.yaml": [RECORDS / "table2_current_nobudget",
+                                                          RECORDS / "table2_current_global_clip"],
+}  # fmt: skip
 
 
 def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
@@ -40,8 +43,7 @@ def sweep_effort(path: pathlib.Path) -> dict[str, tuple[int, int]]:
     for cell in cells:
         effort[cell.method][0] += 1
         effort[cell.method][1] += cell.config.total_timesteps
-    superseded = SUPERSEDED.get(path)
-    for config in sorted(superseded.glob("*/config.yaml")) if superseded else []:
+    for config in sorted(c for folder in SUPERSEDED.get(path, []) for c in folder.glob("*/config.yaml")):
         record = yaml.safe_load(config.read_text())
         effort[record["method"]][0] += 1
         effort[record["method"]][1] += int(record["total_timesteps"])

@@ -37,6 +37,52 @@ def test_every_method_and_learner_runs(comm, critic, ratio_mode):
 
 
 @pytest.mark.parametrize("comm", ["cdn", "range"])
+def test_target_kl_stops_the_update_as_in_sb3(comm):
+    # SB3's early stop: once a minibatch's approx_kl passes 1.5 x target_kl, no further minibatch or epoch runs
+    # (the guard that holds MACD-RL's VAE-driven steps, benchmarks/RESULTS.md "update_drift").
+    epochs = {}
+    for target_kl in (None, 1e-9):
+        model = small_model(nav(), n_epochs=5, target_kl=target_kl, policy_kwargs=dict(comm=comm))
+        model.learn(64)  # one rollout (4 envs x 16 steps), one update of one minibatch per epoch
+        epochs[target_kl] = model._n_updates
+    # at rest approx_kl may be exactly 0 (TRANSFER), so the first step is taken; the second minibatch stops it
+    assert epochs[None] == 5 and 1 <= epochs[1e-9] <= 2
+
+
+@pytest.mark.parametrize("separate", [False, True])
+def test_separate_gate_clip_clips_the_network_as_if_the_gate_were_not_there(separate):
+    # f's threshold sums the straight-through gradient of every edge: a global clip would scale the rest by it.
+    model = small_model(nav(), max_grad_norm=0.5, separate_gate_clip=separate)
+    policy = model.policy
+    gate = list(policy.features_extractor.cdn.edge_fn.parameters())
+    for p in policy.parameters():
+        p.grad = th.full_like(p, 1e-4)
+    for p in gate:
+        p.grad = th.full_like(p, 300.0)
+    rest = [p for p in policy.parameters() if all(p is not g for g in gate)]
+    rest_norm = th.linalg.vector_norm(th.cat([p.grad.flatten() for p in rest])).item()
+    assert rest_norm < 0.5  # the network alone needs no clipping
+    total, gate_norm = model._clip_gradients()
+    assert gate_norm == pytest.approx(300.0 * np.sqrt(2), rel=1e-5)
+    assert total == pytest.approx(np.hypot(rest_norm, gate_norm), rel=1e-5)
+    after = th.linalg.vector_norm(th.cat([p.grad.flatten() for p in rest])).item()
+    gate_after = th.linalg.vector_norm(th.cat([p.grad.flatten() for p in gate])).item()
+    if separate:
+        assert after == pytest.approx(rest_norm, rel=1e-6) and gate_after == pytest.approx(0.5, rel=1e-4)
+    else:  # SB3's one clip: everything scaled by 0.5 / total
+        assert after == pytest.approx(rest_norm * 0.5 / total, rel=1e-4)
+
+
+def test_separate_gate_clip_leaves_methods_without_a_filter_unchanged():
+    weights = []
+    for separate in (False, True):
+        model = small_model(nav(), separate_gate_clip=separate, policy_kwargs=dict(comm="range"))
+        model.learn(64)
+        weights.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
+    assert th.equal(weights[0], weights[1])
+
+
+@pytest.mark.parametrize("comm", ["cdn", "range"])
 def test_macdppo_learns_a_tiny_navigation(comm):
     """Learning, measured: two agents, two landmarks, 20 steps; over 15k steps of training the return of the
     policy's own episodes must rise well above its first rollout's (about -20 for both, about -13 to -15 at the

@@ -48,6 +48,11 @@ algo_kwargs:
   target_kept_fraction: 0.5
   lagrange_lr: 0.5
   comm_coef: 0.0
+  # f's gradient clipped on its own, so that the network's is clipped as TRANSFER's is (one global clip let f's
+  # threshold, shared by every edge, scale every other gradient by about 1/800 and MACD-RL collapsed at 7v2), and
+  # the rollout's cognitions replayed in the update (benchmarks/RESULTS.md "update_drift", "ratio_at_rest").
+  store_cognition_noise: true
+  separate_gate_clip: true
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000

@@ -20,5 +20,5 @@ defaults:
 cells:
   - name: pp7v2_replay
     team: 7v2
-    init_from: models/wip/table2_current/pp5v2_macd_s0/chosen_model.zip
+    init_from: models/wip/probe_starts/pp5v2_macd_s0.zip
     algo_kwargs: {store_cognition_noise: true}

@@ -7,6 +7,11 @@
 # against 15.74); on the default fleeing prey it does not (16.73 / 16.55, 13.50 / 13.18). MACD-RL's filter holds
 # the kept fraction at 0.5 (predator_prey_macd.yaml says why: without a budget the filter kept every edge at 3v1);
 # the first MACD-RL 3v1 cell, run without a budget, is kept in studies/records/table2_current_nobudget/.
+# MACD-RL's cells run with f's gradient clipped on its own and the cognitions' noise replayed (predator_prey_macd.yaml:
+# separate_gate_clip, store_cognition_noise). Its first chain, 3v1 to 7v2 with one global clip (which f's gradient
+# held, so that MACD-RL collapsed at 7v2: benchmarks/RESULTS.md "update_drift"), is kept in
+# studies/records/table2_current_global_clip/ and trained again from 3v1; the other methods have no f and their
+# updates are bit-identical with or without the flags, so their cells stand.
 # The tables: python evaluate.py --sweep runs/sweeps/table2_current (mean +- std over seeds, Welch's test over the
 # pooled episodes, marks against TRANSFER); the shipped zip of a cell is seed 0's.
 #   python train.py --sweep studies/sweeps/table2_current.yaml --workers 2 --threads 1     # resume: the same command
