@@ -153,6 +153,25 @@ def test_a_setting_added_to_the_package_at_its_default_leaves_finished_cells_fin
     assert sweeps.finished_record(cell) is None
 
 
+def test_an_algo_setting_named_at_its_default_leaves_finished_cells_finished(tmp_path):
+    """A spec that names an algo setting its record did not (``separate_gate_clip: false``, MACDPPO's default),
+    or a record that named one the spec now leaves to its default, is the same run; another value is not."""
+    cell = tiny_cell(tmp_path, 256)
+    cell.run_dir.mkdir(parents=True)
+    recorded = json.loads(json.dumps(sweeps.trial.comparable(cell.config)))
+    (cell.run_dir / sweeps.DONE_FILE).write_text(json.dumps({"config": recorded}))
+    original, algo = cell.config, cell.config.algo_kwargs
+    cell.config = cell.config.override({"algo_kwargs": {**algo, "separate_gate_clip": False, "target_kl": None}})
+    assert sweeps.finished_record(cell) is not None
+    cell.config = cell.config.override({"algo_kwargs": {**algo, "separate_gate_clip": True}})
+    assert sweeps.finished_record(cell) is None
+    assert "(algo_kwargs)" in sweeps.cell_status(cell)["detail"]
+    recorded["algo_kwargs"] = {**recorded["algo_kwargs"], "store_cognition_noise": False}
+    (cell.run_dir / sweeps.DONE_FILE).write_text(json.dumps({"config": recorded}))
+    cell.config = original  # names neither
+    assert sweeps.finished_record(cell) is not None
+
+
 def test_status_shows_a_failed_cell_and_a_cell_waiting_for_its_start(tmp_path, capsys):
     cells = [{"name": "a", **TINY_CELL, "timesteps": 64}, {"name": "b", **TINY_CELL, "timesteps": 64, "init_from": "a"}]
     spec = write_spec(tmp_path, name="two", methods=["macd"], cells=cells)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import inspect
 import json
 import pathlib
 import shutil
@@ -42,14 +44,39 @@ def comparable(config: TrainConfig) -> dict[str, Any]:
     return {k: v for k, v in config.to_dict().items() if k != "torch_threads"}
 
 
+@functools.cache
+def algo_defaults() -> dict[str, Any]:
+    """The keyword defaults of ``MACDPPO`` (and of SB3's ``PPO`` beneath it): what an algo setting is when a config
+    does not name it."""
+    from stable_baselines3 import PPO
+
+    from sb3_macd.ppo import MACDPPO
+
+    out = {}
+    for cls in (PPO, MACDPPO):  # MACDPPO's own defaults last
+        for name, parameter in inspect.signature(cls.__init__).parameters.items():
+            if parameter.default is not inspect.Parameter.empty:
+                out[name] = parameter.default
+    return out
+
+
+def _without_defaults(settings: dict[str, Any], other: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """``settings`` less the entries ``other`` does not name that are at their default."""
+    return {k: v for k, v in settings.items() if k in other or k not in defaults or v != defaults[k]}
+
+
 def config_changes(cell: Cell, record: dict[str, Any]) -> list[str]:
     """The settings in which a finished cell's ``record`` differs from the config the cell has now
     (``"algo_kwargs"``, ...). Settings the record does not name count as unchanged at their default (they were
-    added to the package since: ``training.DEFAULTS``)."""
+    added to the package since: ``training.DEFAULTS``, and MACDPPO's keyword defaults inside ``algo_kwargs``)."""
     if not isinstance(record.get("config"), dict):
         return ["config"]
     recorded, now = record["config"], json.loads(json.dumps(comparable(cell.config)))
-    now = {k: v for k, v in now.items() if k in recorded or k not in DEFAULTS or v != DEFAULTS[k]}
+    now = _without_defaults(now, recorded, DEFAULTS)
+    if isinstance(recorded.get("algo_kwargs"), dict) and isinstance(now.get("algo_kwargs"), dict):
+        old, new = recorded["algo_kwargs"], now["algo_kwargs"]
+        now["algo_kwargs"] = _without_defaults(new, old, algo_defaults())
+        recorded = {**recorded, "algo_kwargs": _without_defaults(old, new, algo_defaults())}
     return sorted(k for k in set(recorded) | set(now) if recorded.get(k) != now.get(k))
 
 

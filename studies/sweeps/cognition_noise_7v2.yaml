@@ -21,4 +21,5 @@ cells:
   - name: pp7v2_replay
     team: 7v2
     init_from: models/wip/probe_starts/pp5v2_macd_s0.zip
-    algo_kwargs: {store_cognition_noise: true}
+    # ran before predator_prey_macd.yaml clipped f on its own: the one global clip, as the Table II cell
+    algo_kwargs: {store_cognition_noise: true, separate_gate_clip: false}

@@ -21,7 +21,8 @@ cells:
   - name: pp7v2_targetkl
     team: 7v2
     init_from: models/wip/probe_starts/pp5v2_{method}_s0.zip
-    algo_kwargs: {store_cognition_noise: true, target_kl: 0.03}
+    # ran before predator_prey_macd.yaml clipped f on its own: the one global clip, as the Table II cell
+    algo_kwargs: {store_cognition_noise: true, target_kl: 0.03, separate_gate_clip: false}
   # What the first updates pointed to instead (studies/update_drift.py): f's threshold gradient (412 at the first
   # update) held the global clip, so every other gradient was scaled by about 1/800; with f frozen, or without the
   # clip, approx_kl was 0.010 like TRANSFER's. This cell clips f on its own (separate_gate_clip; MACD-RL only: the
