@@ -88,6 +88,37 @@ def plot(curves: dict[str, list[dict]], path: pathlib.Path, title: str, metric: 
         axes[0].legend(fontsize=7, ncol=2)
 
 
+METHOD_COLORS = {"macd": "tab:blue", "transfer": "tab:orange", "none": "tab:green"}
+
+
+def plot_table2(curves: dict[str, list[dict]], path: pathlib.Path, title: str) -> None:
+    """Validation steps against env-steps, a panel per team: a colour per method, a line per seed; superseded
+    cells dashed and faint."""
+    teams = sorted({label.split("_")[0] for label in curves}, key=lambda t: int(t[2:].split("v")[0]) * 10 + int(t[-1]))
+    grid = dict(figsize=(3.2 * len(teams), 3.8), sharey=True, squeeze=False)
+    from matplotlib.ticker import FuncFormatter
+
+    with saved_figure(path, 1, len(teams), title=title, rect=(0, 0.1, 1, 1), **grid) as (fig, axes):
+        for ax, team in zip(axes[0], teams):
+            for label, evals in curves.items():
+                if not label.startswith(f"{team}_"):
+                    continue
+                method = label.split("_")[1]
+                superseded = "superseded" in label
+                ax.plot([e["timesteps"] for e in evals], [e["steps"] for e in evals], color=METHOD_COLORS.get(method),
+                        linestyle="--" if superseded else "-", alpha=0.35 if superseded else 0.9, marker=".")  # fmt: skip
+            ax.set_title(f"{team[2:]} (paper MACD-RL: {PAPER.get(team, '-')})", fontsize=9)
+            ax.set_xlabel("env-steps at this team size")
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:.0f}k"))
+        axes[0][0].set_ylabel("validation steps to capture")
+
+        from matplotlib.lines import Line2D
+
+        handles = [Line2D([], [], color=c, label=m) for m, c in METHOD_COLORS.items()]
+        handles.append(Line2D([], [], color="grey", linestyle="--", alpha=0.5, label="superseded cell"))
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+
+
 def team_size(cell: str) -> int:
     """``"nav15_macd_s0 (...)"`` -> 15."""
     return int(cell.split("_")[0].removeprefix("nav"))
@@ -366,8 +397,8 @@ def table2_lines(records: pathlib.Path, write_plot: bool) -> list[str]:
     lines += evaluation_lines(records, SPEC_TABLE2)
     lines += evaluation_lines(records, SPEC_TABLE2, superseded=GLOBAL_CLIP_TABLE2)
     if write_plot and curves:
-        title = "table2_current: predator-prey against the evading prey, one chain per method and seed"
-        plot(curves, ROOT / "studies" / "records" / "table2_current.png", title, metric="steps")
+        title = "table2_current: predator-prey against the evading prey, one chain per method and seed (lines: seeds)"
+        plot_table2(curves, ROOT / "studies" / "records" / "table2_current.png", title)
     return lines
 
 
