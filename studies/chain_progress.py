@@ -56,10 +56,10 @@ SPEC_TABLE2 = ROOT / "studies" / "sweeps" / "table2_current.yaml"
 NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
 #: the chain's first MACD-RL N=15 cell, which held the kept fraction at 0.4 before the filter study chose no budget
 TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
-#: MACD-RL cells trained with one global gradient clip, which f's gradient held (RESULTS "update_drift"): Table II's
-#: whole MACD-RL chain as far as it ran, and Table I's first nav29 cell
-GLOBAL_CLIP_TABLE1 = ROOT / "studies" / "records" / "table1_current_global_clip"
+#: Table II's MACD-RL chain as far as it ran with one global gradient clip, which f's gradient held (RESULTS
+#: "update_drift"), and Table I's nav29 restart with f clipped on its own, stopped at 200k steps by its rule
 GLOBAL_CLIP_TABLE2 = ROOT / "studies" / "records" / "table2_current_global_clip"
+GATE_CLIP_TABLE1 = ROOT / "studies" / "records" / "table1_current_gate_clip"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
     "current design, chain start": [
@@ -289,7 +289,7 @@ def start_lines() -> list[str]:
 
 
 def table1_lines(write_plot: bool) -> list[str]:
-    folders = cell_folders(WIP, (TARGET40, "kept held at 0.4"), (GLOBAL_CLIP_TABLE1, "one global gradient clip"))
+    folders = cell_folders(WIP, (TARGET40, "kept held at 0.4"), (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule"))
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",

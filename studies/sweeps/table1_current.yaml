@@ -49,15 +49,14 @@ cells:
   # (benchmarks/RESULTS.md "filter_drift"), above the issue's target of at most 0.5 at N >= 15, so that MACD-RL was
   # TRANSFER with a VAE beside it; Table II's chains hold 0.5 for the same reason (predator_prey_macd.yaml). Set
   # before this cell ran, from the training statistics alone; N=15 and N=20 stay as they ran.
-  # MACD-RL's update with f's gradient clipped on its own and the cognitions' noise replayed (MACDPPO's
-  # separate_gate_clip and store_cognition_noise; they change nothing for the methods without f). Its first nav29
-  # cell, with one global clip, went down as it trained (92% / 31.1 steps at 100k to 82% / 37.6 at 600k on 50
-  # validation episodes); at 7v2 the global clip was the cause of MACD-RL's collapse (benchmarks/RESULTS.md
-  # "update_drift"). That cell's records stay in studies/records/table1_current_global_clip/. The rule, set before
-  # this cell ran: it continues to its budget if its validation success at 200k steps is at least the first
-  # cell's (86%), else it stops there and the first cell resumes. N = 6, 15 and 20 ran with the global clip.
+  # A restart of this cell with f's gradient clipped on its own and the cognitions' noise replayed (MACDPPO's
+  # separate_gate_clip and store_cognition_noise, which at 7v2 stopped MACD-RL's collapse: benchmarks/RESULTS.md
+  # "update_drift") ran under a rule set before it did: to its budget if its validation success at 200k steps was
+  # at least this cell's (86%), else stopped there and this cell resumed. It got 84% / 31.9 at 100k and 72% / 37.3
+  # at 200k (50 episodes) and stopped; its records are in studies/records/table1_current_gate_clip/. In navigation
+  # f's gradient is small against the network's (RESULTS "update_drift"), so the one global clip does not hold it.
   - name: nav29
     team: 29
     init_from: nav20
     timesteps: 3000000
-    algo_kwargs: {target_kept_fraction: 0.5, store_cognition_noise: true, separate_gate_clip: true}
+    algo_kwargs: {target_kept_fraction: 0.5}
