@@ -289,7 +289,9 @@ def start_lines() -> list[str]:
 
 
 def table1_lines(write_plot: bool) -> list[str]:
-    folders = cell_folders(WIP, (TARGET40, "kept held at 0.4"), (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule"))
+    folders = cell_folders(
+        WIP, (TARGET40, "kept held at 0.4"), (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule")
+    )
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
         "## The current design's Table I chain, as far as it ran (`studies/chain_progress.py`)",
