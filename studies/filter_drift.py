@@ -49,10 +49,12 @@ def read_run(run: pathlib.Path) -> dict:
         if last is not None:
             curve.append([mark, round(points[last], 4)])
     config = yaml.safe_load((run / "config.yaml").read_text())
+    run_file = run / "run.json"
     cell = run / "sweep_cell.json"
     chosen = json.loads(cell.read_text())["chosen"] if cell.is_file() else None
     return {
         "run": str(run.relative_to(ROOT)) if run.is_relative_to(ROOT) else str(run),
+        "run_id": json.loads(run_file.read_text())["run_id"] if run_file.is_file() else None,
         "env": config["env"],
         "env_kwargs": config.get("env_kwargs", {}),
         "target_kept_fraction": config.get("algo_kwargs", {}).get("target_kept_fraction"),
@@ -65,8 +67,11 @@ def read_run(run: pathlib.Path) -> dict:
 def merge(recorded: dict | None, read: dict) -> dict:
     """A run read again joins its recorded row: the curve keeps the recorded points the logs no longer hold (a
     run restored from ``models/wip`` has the TensorBoard logs of its later segments only), and the points read now
-    win where both have one. A run whose settings changed (trained again) replaces its row instead."""
-    same = recorded is not None and all(recorded[k] == read[k] for k in ("env", "env_kwargs", "target_kept_fraction"))
+    win where both have one. Another run in the same folder (trained again: another ``run_id``, or other settings)
+    replaces its row instead."""
+    keys = ("env", "env_kwargs", "target_kept_fraction")
+    same = recorded is not None and recorded.get("run_id", read.get("run_id")) == read.get("run_id")
+    same = same and all(recorded[k] == read[k] for k in keys)
     if not same:
         return read
     curve = {int(step): value for step, value in recorded["curve"]}

@@ -618,9 +618,17 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     study = load_script("studies/filter_drift.py")
     monkeypatch.setattr(study, "RECORD", tmp_path / "filter_drift.json")
 
-    def row(run, curve, target=None, chosen=None):
-        return {"run": run, "env": "navigation", "env_kwargs": {"n_agents": 15}, "target_kept_fraction": target,
-                "curve": curve, "chosen_kept_fraction": chosen, "chosen_timesteps": None}  # fmt: skip
+    def row(run, curve, target=None, chosen=None, run_id="r1"):
+        return {
+            "run": run,
+            "run_id": run_id,
+            "env": "navigation",
+            "env_kwargs": {"n_agents": 15},
+            "target_kept_fraction": target,
+            "curve": curve,
+            "chosen_kept_fraction": chosen,
+            "chosen_timesteps": None,
+        }
 
     earlier = {"a_macd_s0": row("runs/a_macd_s0", [[100000, 0.4], [200000, 0.5]]),
                "b_macd_s0": row("runs/b_macd_s0", [[100000, 0.3]])}  # fmt: skip
@@ -637,6 +645,10 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[100000, 0.6]], target=0.5))
     study.record([tmp_path / "b_macd_s0"])
     assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[100000, 0.6]]
+    # trained again with the same settings (another run in the folder, as a chain's cell run anew): replaced too
+    monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[200000, 0.7]], target=0.5, run_id="r2"))
+    study.record([tmp_path / "b_macd_s0"])
+    assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[200000, 0.7]]
 
 
 def test_the_cognition_noise_study_tables_evaluations_and_update_sizes():
