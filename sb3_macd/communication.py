@@ -16,10 +16,15 @@ class CommBudget:
 
     The loss gains ``(comm_coef + lambda) * kept`` with a budget on the kept fraction of in-range edges
     (``target_kept_fraction``), or ``comm_coef * kept + lambda * messages / target_messages`` with a budget in
-    messages per agent per step. After an update ``lambda`` moves by ``lagrange_lr`` times the violation, in
-    the budget's own units, and is clipped at 0 (:class:`sb3_macd.MACDPPO` documents the parameters).
+    messages per agent per step. After an update an integral moves by ``lagrange_lr`` times the violation, in
+    the budget's own units, clipped at 0, and ``lambda = max(0, integral + lagrange_kp * violation)``: with
+    ``lagrange_kp`` 0 (the default) ``lambda`` is the integral, a plain Lagrange multiplier; above 0 it is a PI
+    controller, whose proportional term lets ``lambda`` fall as soon as the budget is undershot instead of after the
+    integral has unwound (Stooke et al. 2020, PID Lagrangian methods). :class:`sb3_macd.MACDPPO` documents them.
 
     :param multiplier: the current ``lambda`` (``MACDPPO.lagrange_multiplier``, saved with the model)
+    :param integral: the integral term (``MACDPPO.lagrange_integral``); None: ``multiplier`` (a model saved before
+        the PI term, or ``lagrange_kp`` 0, where they are the same)
     """
 
     comm_coef: float = 0.0
@@ -27,6 +32,8 @@ class CommBudget:
     target_messages: float | None = None
     lagrange_lr: float = 0.5
     multiplier: float = 0.0
+    lagrange_kp: float = 0.0
+    integral: float | None = None
 
     @property
     def kept_cost(self) -> float:
@@ -54,7 +61,9 @@ class CommBudget:
             violation = (messages - self.target_messages) / self.target_messages
         else:
             return None
-        self.multiplier = max(0.0, self.multiplier + self.lagrange_lr * violation)
+        integral = self.multiplier if self.integral is None else self.integral
+        self.integral = max(0.0, integral + self.lagrange_lr * violation)
+        self.multiplier = max(0.0, self.integral + self.lagrange_kp * violation)
         return self.multiplier
 
 

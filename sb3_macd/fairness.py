@@ -20,6 +20,7 @@ METHOD_ALGO_SETTINGS = {
     "target_kept_fraction",
     "target_messages",
     "lagrange_lr",
+    "lagrange_kp",
     "tau_final",
     "cost_through_kl",
     "store_edge_noise",

@@ -65,6 +65,10 @@ class MACDPPO(MACDUpdate, PPO):
         to 0, so a small team with few agents in range keeps them all, and a large one keeps a smaller share.
         Needs ``target_kept_fraction=None``.
     :param lagrange_lr: step size of that multiplier per update
+    :param lagrange_kp: proportional gain of the multiplier: ``lambda = max(0, integral + lagrange_kp * violation)``
+        with the integral moving by ``lagrange_lr * violation`` (a PI controller; 0, the default: the integral alone,
+        as before). Without it the multiplier winds up while the budget is exceeded and keeps pushing long after:
+        Table I's nav29 cell, held at 0.5, kept 0.35 of its edges at 600k steps (benchmarks/RESULTS.md "filter_drift")
     :param cost_through_kl: let the communication cost's gradient reach the cognitions through the KL, not only
         the map f (an ablation; off by default, benchmarks/RESULTS.md says why)
     :param store_edge_noise: keep the Gumbel noise of the rollout's edges and reuse it in the update, so that
@@ -102,6 +106,7 @@ class MACDPPO(MACDUpdate, PPO):
         comm_coef: float = 0.0,
         target_kept_fraction: float | None = None,
         lagrange_lr: float = 0.5,
+        lagrange_kp: float = 0.0,
         target_messages: float | None = None,
         tau_final: float | None = None,
         cost_through_kl: bool = False,
@@ -118,6 +123,9 @@ class MACDPPO(MACDUpdate, PPO):
         self.comm_coef = float(comm_coef)
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
         self.lagrange_lr = float(lagrange_lr)
+        if not lagrange_kp >= 0:
+            raise ValueError(f"lagrange_kp must be >= 0, got {lagrange_kp}")
+        self.lagrange_kp = float(lagrange_kp)
         self.target_messages = None if target_messages is None else float(target_messages)
         self.tau_final = None if tau_final is None else float(tau_final)
         self.cost_through_kl = bool(cost_through_kl)
@@ -129,6 +137,8 @@ class MACDPPO(MACDUpdate, PPO):
         self.agent_objective = agent_objective
         #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
+        #: its integral term (saved with the model; None: the multiplier, as in models saved before lagrange_kp)
+        self.lagrange_integral: float | None = None
         self._tau_initial: float | None = None
         #: what the model was trained on ({"env", "env_kwargs", "method", "stage"}), saved with it; set by train.py
         self.scenario_config: dict[str, Any] | None = None

@@ -100,7 +100,7 @@ class MACDUpdate:
     def comm_budget(self) -> CommBudget:
         """The communication cost and budget of this update, from the model's settings and multiplier."""
         return CommBudget(self.comm_coef, self.target_kept_fraction, self.target_messages, self.lagrange_lr,
-                          self.lagrange_multiplier)  # fmt: skip
+                          self.lagrange_multiplier, self.lagrange_kp, self.lagrange_integral)  # fmt: skip
 
     def _update_inputs(self) -> UpdateInputs:
         """The whole rollout once, with what the minibatches need: per-agent clipping needs per-agent old
@@ -250,7 +250,7 @@ class MACDUpdate:
             mean_messages = float(np.mean(logs["p_messages"]))
             record("comm/expected_messages", mean_messages)
             if budget.update(expected_kept, mean_messages) is not None:
-                self.lagrange_multiplier = budget.multiplier
+                self.lagrange_multiplier, self.lagrange_integral = budget.multiplier, budget.integral
                 record("comm/lagrange_multiplier", self.lagrange_multiplier)
         record("train/n_updates", self._n_updates, exclude="tensorboard")
         record("train/clip_range", clip_range)

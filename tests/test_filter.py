@@ -9,7 +9,7 @@ import torch as th
 from stable_baselines3.common.logger import configure
 
 from sb3_macd import MACDPPO, make_vec_env
-from sb3_macd.communication import expected_messages
+from sb3_macd.communication import CommBudget, expected_messages
 from sb3_macd.evaluation import _act, results_table, run_episodes
 from sb3_macd.nn.cdn import CognitionDifferenceNetwork, MonotoneEdgeGate
 
@@ -110,7 +110,24 @@ def test_lagrange_multiplier_rises_above_the_target_and_is_saved(tmp_path):
     ):
         assert key in header, key
     model.save(tmp_path / "m.zip")
-    assert MACDPPO.load(tmp_path / "m.zip").lagrange_multiplier == pytest.approx(model.lagrange_multiplier)
+    loaded = MACDPPO.load(tmp_path / "m.zip")
+    assert loaded.lagrange_multiplier == pytest.approx(model.lagrange_multiplier)
+    assert loaded.lagrange_integral == pytest.approx(model.lagrange_integral)  # kp 0: the multiplier itself
+    assert model.lagrange_integral == pytest.approx(model.lagrange_multiplier)
+
+
+def test_the_pi_multiplier_falls_as_soon_as_the_budget_is_undershot():
+    # kept 0.9, 0.9, 0.9 then 0.3 against a target of 0.5, lagrange_lr 0.5: the plain multiplier (kp 0) is the
+    # integral, 0.2 a step up to 0.6, then 0.5 while kept is already below target; with kp 2 it falls to 0.1 at once.
+    trace = {}
+    for kp in (0.0, 2.0):
+        budget = CommBudget(target_kept_fraction=0.5, lagrange_lr=0.5, lagrange_kp=kp)
+        trace[kp] = [budget.update(kept, 0.0) for kept in (0.9, 0.9, 0.9, 0.3)]
+    assert trace[0.0] == pytest.approx([0.2, 0.4, 0.6, 0.5])
+    assert trace[2.0] == pytest.approx([1.0, 1.2, 1.4, 0.1])
+    assert CommBudget(target_kept_fraction=0.5, multiplier=0.3).update(0.7, 0.0) == pytest.approx(0.4)  # old models
+    with pytest.raises(ValueError, match="lagrange_kp"):
+        MACDPPO("MACDPolicy", nav(2), lagrange_kp=-1.0, **TINY)
 
 
 def _expected_messages(model, obs):
