@@ -201,7 +201,8 @@ def lines(record: dict) -> list[str]:
         "minibatches, 10 epochs unless target_kl stops them); flips: the share of in-range edges whose keep decision "
         "differs from the rollout's in the last epoch (the rollout's noise replayed); gradient norms: the mean over "
         "the update's minibatches of the policy's whole gradient and of f's (its threshold and slope), before "
-        "`max_grad_norm` 0.5 clips them. "
+        "`max_grad_norm` 0.5 clips them. The navigation rows are Table I's cells instead (their configs, 4 epochs, "
+        "the learning rate held at 3e-4, where a cell starts its linear decay; 2 updates). "
         f"{record.get('machine', '')}. Record: `studies/records/update_drift_7v2.json`.",
         "",
         "| variant | approx_kl per update | max | epochs run | gradient norm before clipping | f's part of it "

@@ -651,6 +651,21 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[200000, 0.7]]
 
 
+def test_the_update_drift_study_tables_the_first_updates_and_the_probes():
+    study = load_script("studies/update_drift.py")
+    first = {"a": [{"approx_kl": 0.876, "epochs": 10, "clip_fraction": 0.1, "grad_norm": 700.0, "gate_grad_norm": 699.9,
+                    "edge_flips": 0.02, "approx_kl_flipped": 0.4, "approx_kl_other": float("nan")},
+                   {"approx_kl": 0.014, "epochs": 3, "clip_fraction": 0.1, "grad_norm": 900.0, "gate_grad_norm": 899.9,
+                    "edge_flips": 0.01, "approx_kl_flipped": 0.2, "approx_kl_other": 0.3}],
+             "TRANSFER": [{"approx_kl": 0.015, "epochs": 10, "clip_fraction": 0.1, "grad_norm": 0.87}]}  # fmt: skip
+    probe = {"evaluations": [{"timesteps": 100000, "success": 1.0, "steps": 15.32}], "train/approx_kl": [0.01, 0.06],
+             "chosen": {"file": "best_model.zip", "success": 1.0, "steps": 15.91}}  # fmt: skip
+    table = study.lines({"first_updates": first, "machine": "m", "runs": {"probe": probe}})
+    assert "| a | 0.876 0.014 | 0.876 | 10 3 | 800.00 | 799.90 | 0.0150 | 0.300 | 0.300 |" in table
+    assert "| TRANSFER | 0.015 | 0.015 | 10 | 0.87 | - | - | - | - |" in table
+    assert table[-1] == "| probe | 100% / 15.32 | - | 100.0% / 15.91 | 2 | 0.0350 | 0.060 | 50% |"
+
+
 def test_the_cognition_noise_study_tables_evaluations_and_update_sizes():
     study = load_script("studies/cognition_noise.py")
     row = {"run": "runs/x", "evaluations": [{"timesteps": 100000, "success": 0.88, "steps": 41.92}],
