@@ -81,10 +81,11 @@ class MACDPPO(MACDUpdate, PPO):
         now: the chains in progress were started without it (docs/DESIGN.md).
     :param separate_gate_clip: clip the gradient of the CDN's map f (two scalars in the monotone f) to
         ``max_grad_norm`` on its own, and the rest of the network's as SB3 clips a whole policy. f's threshold is
-        shared by every edge of the batch, so its straight-through gradient sums over them all: at 7v2 its norm was
-        412 against the network's 0.6, and one global clip scaled every other gradient by about 1/800, which with
-        Adam gave updates 50 to 100 times TRANSFER's approx_kl (benchmarks/RESULTS.md "update_drift"). With it, the
-        network's gradient is clipped exactly as TRANSFER's is. Off by default for now, as ``store_cognition_noise``.
+        shared by every edge of the batch, so its straight-through gradient sums over them all: in the first 7v2
+        updates its norm averaged 792 against 0.87 for TRANSFER's whole network, and one global clip scaled every
+        other gradient by about 1/1,000, which with Adam gave updates 50 to 100 times TRANSFER's approx_kl
+        (benchmarks/RESULTS.md "update_drift"). With it, the network's gradient is clipped as TRANSFER's is. Off by
+        default for now, as ``store_cognition_noise``.
     :param agent_objective: with per-agent ratios, the clipped objectives of a sample's agents are averaged
         (``"mean"``, MAPPO's) or added up (``"sum"``: the policy term then weighs as much against the value and
         entropy terms of the shared network as the joint ratio's does, whatever N)
