@@ -55,6 +55,8 @@ cells:
   # at least this cell's (86%), else stopped there and this cell resumed. It got 84% / 31.9 at 100k and 72% / 37.3
   # at 200k (50 episodes) and stopped; its records are in studies/records/table1_current_gate_clip/. In navigation
   # f's gradient is small against the network's (RESULTS "update_drift"), so the one global clip does not hold it.
+  # Resumed, the cell fell to 60% / 39.6 at 700k with its kept fraction at 0.28 (its multiplier wound up: RESULTS
+  # "filter_drift"); stopped there until the budget at N=29 is chosen on validation (lagrange_kp or none).
   - name: nav29
     team: 29
     init_from: nav20
