@@ -31,7 +31,7 @@ import torch as th
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from results_md import benchmark_parser, machine, publish, read_tensorboard  # noqa: E402
+from results_md import benchmark_parser, machine, publish  # noqa: E402
 
 from sb3_macd.runs import RunDir  # noqa: E402
 from sb3_macd.sweeps.spec import load_sweep  # noqa: E402
@@ -170,14 +170,12 @@ def first_updates(n_updates: int, only: str | None = None) -> dict[str, list[dic
 
 
 def read_probe(run: pathlib.Path) -> dict:
-    evaluations = [
-        {k: e[k] for k in ("timesteps", "success", "steps")} for e in RunDir(run).evaluations() if e["timesteps"] <= UP_TO
-    ]
-    scalars = read_tensorboard(run, ("train/approx_kl", "train/clip_fraction"))
-    updates = {key: [v for step, v in scalars.get(key, []) if step <= UP_TO] for key in scalars}
+    """A probe cell's curve and update statistics up to ``UP_TO`` (as the cognition_noise probe's), and its chosen model."""
+    sys.path.insert(0, str(ROOT / "studies"))
+    from cognition_noise import read  # here, not at the top: tests load this file as a script
+
     chosen = RunDir(run).sweep_cell()["chosen"]
-    return {"run": str(run.relative_to(ROOT)), "evaluations": evaluations, **updates,
-            "chosen": {k: chosen[k] for k in ("file", "success", "steps")}}  # fmt: skip
+    return {**read(run), "chosen": {k: chosen[k] for k in ("file", "success", "steps")}}
 
 
 def _mean(rows: list[dict], key: str) -> float | None:
