@@ -674,3 +674,27 @@ def test_the_cognition_noise_study_tables_evaluations_and_update_sizes():
     table = study.lines({"runs": {"probe": row}, "starts": starts})
     assert table[-3] == "| probe | 88% / 41.92 | - | 4 | 0.0150 | 0.300 | 25% | 0.150 |"
     assert table[-1].endswith("validation episodes): macd 100% / 15.64.")
+
+
+def test_the_nav29_budget_rule_chooses_on_the_window_and_breaks_ties_by_steps():
+    study = load_script("studies/nav29_budget.py")
+
+    def run(*points):  # (timesteps, success, steps)
+        evaluations = [{"timesteps": t, "success": s, "steps": n, "wall_time_min": t / 1e4} for t, s, n in points]
+        return {"evaluations": evaluations, "comm/kept_edge_fraction": [0.5] * len(points),
+                "comm/lagrange_multiplier": [None] * len(points)}  # fmt: skip
+
+    nobudget, pi = study.ARMS
+    # the 100k point and the points past the last common one are outside the window
+    record = {"runs": {nobudget: run((100_000, 0.0, 50), (200_000, 0.90, 30), (300_000, 0.90, 30), (400_000, 0.0, 50)),
+                       pi: run((100_000, 1.0, 20), (200_000, 0.86, 25), (300_000, 0.88, 25))}}  # fmt: skip
+    decision = study.choose(record)
+    assert decision["window"] == [200_000, 300_000]
+    assert decision["chosen"] == nobudget  # 90% against 87%: more than 2 points
+    record["runs"][pi] = run((200_000, 0.89, 25), (300_000, 0.89, 25))
+    assert study.choose(record)["chosen"] == pi  # within 2 points: fewer steps
+    table = study.lines(record)
+    assert f"| {pi} | 200,000 | 20 | 89% / 25.00 | 0.50 | - |" in table
+    assert table[-1].startswith(f"Chosen: **{pi}**")
+    record["runs"][pi] = run((100_000, 0.89, 25))
+    assert study.lines(record)[-1].startswith("No choice yet")
