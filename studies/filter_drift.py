@@ -2,6 +2,7 @@
 
     python studies/filter_drift.py --record [RUN ...]   # read the runs' TensorBoard logs, write the record
     python studies/filter_drift.py [--no-write | --check]   # the section and figure, from the record alone
+    python studies/filter_drift.py --supersede CELL WHY FOLDER   # keep a cell's row, labelled, before it trains anew
 
 The filter study chose MACD-RL's filter after 200k steps at navigation N=15 by a rule that admits only settings
 keeping at most half of the in-range edges (RESULTS "The filter's trade-off on validation episodes"). This asks
@@ -96,6 +97,19 @@ def record(runs: list[pathlib.Path]) -> None:
     print(f"wrote {RECORD} ({len(folders)} runs read, {len(rows)} in the record)")
 
 
+def supersede(cell: str, why: str, folder: str) -> None:
+    """Keep ``cell``'s row as ``"<cell> (<why>)"``, its records now in ``folder``: the cell's folder trains again
+    (another run), and that run's row would replace it."""
+    rows = json.loads(RECORD.read_text())
+    if cell not in rows:
+        raise SystemExit(f"--supersede: no row {cell!r} in {RECORD.name} (rows: {', '.join(rows)})")
+    label = f"{cell} ({why})"
+    if label in rows:
+        raise SystemExit(f"--supersede: a row {label!r} exists already")
+    rows[label] = {**rows.pop(cell), "run": folder}
+    RECORD.write_text(json.dumps(rows, indent=1) + "\n")
+
+
 def plot(rows: dict[str, dict]) -> None:
     with saved_figure(FIGURE, figsize=(7, 3.6)) as (_, ax):
         for name, row in rows.items():
@@ -137,7 +151,10 @@ def lines(rows: dict[str, dict]) -> list[str]:
 def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--record", nargs="*", type=pathlib.Path, help="runs or sweep folders to read (TensorBoard)")
+    parser.add_argument("--supersede", nargs=3, metavar=("CELL", "WHY", "FOLDER"), help="relabel a cell's row")
     args = parser.parse_args()
+    if args.supersede:
+        supersede(*args.supersede)
     if args.record is not None:
         record(args.record or DEFAULT_RUNS)
     if not RECORD.is_file():

@@ -649,6 +649,16 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[200000, 0.7]], target=0.5, run_id="r2"))
     study.record([tmp_path / "b_macd_s0"])
     assert json.loads(study.RECORD.read_text())["b_macd_s0"]["curve"] == [[200000, 0.7]]
+    # superseded first: the old run keeps its row under a label, and the new run gets its own
+    study.supersede("b_macd_s0", "plain multiplier, superseded", "studies/records/old/b_macd_s0")
+    monkeypatch.setattr(study, "read_run", lambda run: row("runs/b_macd_s0", [[100000, 0.8]], target=0.5, run_id="r3"))
+    study.record([tmp_path / "b_macd_s0"])
+    rows = json.loads(study.RECORD.read_text())
+    kept = rows["b_macd_s0 (plain multiplier, superseded)"]
+    assert kept["curve"] == [[200000, 0.7]] and kept["run"] == "studies/records/old/b_macd_s0"
+    assert rows["b_macd_s0"]["curve"] == [[100000, 0.8]]
+    with pytest.raises(SystemExit, match="no row 'c_macd_s0'"):
+        study.supersede("c_macd_s0", "x", "y")
 
 
 def test_the_update_drift_study_tables_the_first_updates_and_the_probes():
