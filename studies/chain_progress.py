@@ -60,6 +60,9 @@ TARGET40 = ROOT / "studies" / "records" / "table1_current_target40"
 #: "update_drift"), and Table I's nav29 restart with f clipped on its own, stopped at 200k steps by its rule
 GLOBAL_CLIP_TABLE2 = ROOT / "studies" / "records" / "table2_current_global_clip"
 GATE_CLIP_TABLE1 = ROOT / "studies" / "records" / "table1_current_gate_clip"
+#: Table I's nav29 MACD-RL cell as first run, its kept fraction held at 0.5 by a plain multiplier that wound up,
+#: stopped at 700k steps; the budget the cell trains with was then chosen on validation (studies/nav29_budget.py)
+PLAIN_MULTIPLIER_TABLE1 = ROOT / "studies" / "records" / "table1_current_plain_multiplier"
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
     "current design, chain start": [
@@ -290,7 +293,10 @@ def start_lines() -> list[str]:
 
 def table1_lines(write_plot: bool) -> list[str]:
     folders = cell_folders(
-        WIP, (TARGET40, "kept held at 0.4"), (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule")
+        WIP,
+        (TARGET40, "kept held at 0.4"),
+        (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule"),
+        (PLAIN_MULTIPLIER_TABLE1, "kept held at 0.5 by a plain multiplier"),
     )
     curves = {label: read_jsonl(folder / "evaluations.jsonl") for label, folder in folders.items()}
     lines = [
@@ -300,7 +306,8 @@ def table1_lines(write_plot: bool) -> list[str]:
         "`models/wip/current_n6` with "
         "`navigation_<method>_finetune.yaml` (the same config, budget and checkpoint rule for both methods; MACD-RL's "
         "filter without a budget up to N=20, as the filter study on validation episodes chose, and held at a kept "
-        'fraction of 0.5 at N=29, set before that cell ran, since without one it opened up ("filter_drift"); the '
+        'fraction of 0.5 at N=29, set before that cell ran, since without one it opened up ("filter_drift"), by a PI '
+        'multiplier that validation chose over no budget after the plain one wound up ("nav29_budget"); the '
         "first MACD-RL cell, which "
         "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "
         "one other training run (the other cell, a probe or another sweep). 50 validation episodes every 100k "

@@ -59,6 +59,7 @@ def read_run(run: pathlib.Path) -> dict:
         "env": config["env"],
         "env_kwargs": config.get("env_kwargs", {}),
         "target_kept_fraction": config.get("algo_kwargs", {}).get("target_kept_fraction"),
+        "lagrange_kp": float(config.get("algo_kwargs", {}).get("lagrange_kp", 0.0)),
         "curve": curve,
         "chosen_kept_fraction": None if chosen is None else chosen.get("kept_fraction"),
         "chosen_timesteps": None if chosen is None else chosen["timesteps"],
@@ -144,6 +145,8 @@ def lines(rows: dict[str, dict]) -> list[str]:
         last = f"{row['curve'][-1][1]:.2f} ({row['curve'][-1][0]:,})" if row["curve"] else "-"
         chosen = "-" if row["chosen_kept_fraction"] is None else f"{row['chosen_kept_fraction']:.2f}"
         budget = "none" if row["target_kept_fraction"] is None else f"held at {row['target_kept_fraction']}"
+        if row["target_kept_fraction"] is not None and row.get("lagrange_kp", 0.0) > 0:  # rows before kp: plain
+            budget += f" (PI, kp {row['lagrange_kp']:g})"
         out.append(f"| {name} | {budget} | " + " | ".join(cells) + f" | {last} | {chosen} |")
     return out
 

@@ -30,7 +30,8 @@ PROBE_FOLDERS = tuple(PROBES)  # the probes design_probe.py reports
 RECORDS = ROOT / "studies" / "records"
 SUPERSEDED = {
     ROOT / "studies" / "sweeps" / "table1_current.yaml": [RECORDS / "table1_current_target40",
-                                                          RECORDS / "table1_current_gate_clip"],
+                                                          RECORDS / "table1_current_gate_clip",
+                                                          RECORDS / "table1_current_plain_multiplier"],
     ROOT / "studies" / "sweeps" / "table2_current.yaml": [RECORDS / "table2_current_nobudget",
                                                           RECORDS / "table2_current_global_clip"],
 }  # fmt: skip

@@ -55,10 +55,14 @@ cells:
   # at least this cell's (86%), else stopped there and this cell resumed. It got 84% / 31.9 at 100k and 72% / 37.3
   # at 200k (50 episodes) and stopped; its records are in studies/records/table1_current_gate_clip/. In navigation
   # f's gradient is small against the network's (RESULTS "update_drift"), so the one global clip does not hold it.
-  # Resumed, the cell fell to 60% / 39.6 at 700k with its kept fraction at 0.28 (its multiplier wound up: RESULTS
-  # "filter_drift"); stopped there until the budget at N=29 is chosen on validation (lagrange_kp or none).
+  # Resumed, the cell fell to 60% / 39.6 at 700k with its kept fraction at 0.28 (its plain multiplier wound up:
+  # RESULTS "filter_drift"); superseded at 700k, its records in studies/records/table1_current_plain_multiplier/.
+  # The budget was then chosen on validation (studies/sweeps/nav29_budget.yaml, its rule set before it ran; RESULTS
+  # "nav29_budget"): from the same start, config, seed and schedule, the kept fraction held at 0.5 by a PI
+  # multiplier got 86.0% mean validation success over 200k-400k steps against 78.7% without a budget. That arm's run
+  # is this cell's (it continues from its 400k checkpoint).
   - name: nav29
     team: 29
     init_from: nav20
     timesteps: 3000000
-    algo_kwargs: {target_kept_fraction: 0.5}
+    algo_kwargs: {target_kept_fraction: 0.5, lagrange_kp: 30.0, lagrange_lr: 0.05}

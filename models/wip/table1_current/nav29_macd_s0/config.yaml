@@ -29,8 +29,9 @@ algo_kwargs:
   cd_coef: 0.05
   cd_kl_weight: 0.1
   target_kept_fraction: 0.5
-  lagrange_lr: 0.5
+  lagrange_lr: 0.05
   comm_coef: 0.0
+  lagrange_kp: 30.0
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 100000
