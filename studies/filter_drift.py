@@ -111,11 +111,18 @@ def supersede(cell: str, why: str, folder: str) -> None:
     RECORD.write_text(json.dumps(rows, indent=1) + "\n")
 
 
+def budget_text(row: dict) -> str:
+    """ "none", "held at 0.5", or "held at 0.5 (PI, kp 30)" (rows recorded before ``lagrange_kp``: a plain multiplier)."""
+    if row["target_kept_fraction"] is None:
+        return "none"
+    kp = row.get("lagrange_kp", 0.0)
+    return f"held at {row['target_kept_fraction']}" + (f" (PI, kp {kp:g})" if kp > 0 else "")
+
+
 def plot(rows: dict[str, dict]) -> None:
     with saved_figure(FIGURE, figsize=(7, 3.6)) as (_, ax):
         for name, row in rows.items():
-            budget = row["target_kept_fraction"]
-            label = f"{name} ({'no budget' if budget is None else f'held at {budget}'})"
+            label = f"{name} ({budget_text(row)})"
             ax.plot([c[0] for c in row["curve"]], [c[1] for c in row["curve"]], marker=".", label=label)
         ax.axhline(0.5, color="grey", linestyle="--", linewidth=0.8)
         ax.set_xlabel("env-steps of the cell")
@@ -144,10 +151,7 @@ def lines(rows: dict[str, dict]) -> list[str]:
         cells = [f"{at[m]:.2f}" if m in at else "-" for m in (100_000, 1_000_000, 2_000_000, 3_000_000, 4_000_000)]
         last = f"{row['curve'][-1][1]:.2f} ({row['curve'][-1][0]:,})" if row["curve"] else "-"
         chosen = "-" if row["chosen_kept_fraction"] is None else f"{row['chosen_kept_fraction']:.2f}"
-        budget = "none" if row["target_kept_fraction"] is None else f"held at {row['target_kept_fraction']}"
-        if row["target_kept_fraction"] is not None and row.get("lagrange_kp", 0.0) > 0:  # rows before kp: plain
-            budget += f" (PI, kp {row['lagrange_kp']:g})"
-        out.append(f"| {name} | {budget} | " + " | ".join(cells) + f" | {last} | {chosen} |")
+        out.append(f"| {name} | {budget_text(row)} | " + " | ".join(cells) + f" | {last} | {chosen} |")
     return out
 
 
