@@ -120,15 +120,30 @@ def budget_text(row: dict) -> str:
 
 
 def plot(rows: dict[str, dict]) -> None:
-    with saved_figure(FIGURE, figsize=(7, 3.6)) as (_, ax):
-        for name, row in rows.items():
-            label = f"{name} ({budget_text(row)})"
-            ax.plot([c[0] for c in row["curve"]], [c[1] for c in row["curve"]], marker=".", label=label)
-        ax.axhline(0.5, color="grey", linestyle="--", linewidth=0.8)
-        ax.set_xlabel("env-steps of the cell")
-        ax.set_ylabel("kept fraction of in-range edges\n(sampled, in training)")
-        ax.set_ylim(0, 1.05)
-        ax.legend(fontsize=7)
+    """A panel per scenario; a chain's own cells solid, its superseded and stopped cells dashed and faint."""
+    panels = {"navigation": "navigation (Table I)", "predator_prey": "predator-prey (Table II)"}
+    with saved_figure(FIGURE, 1, 2, figsize=(12, 5.2), sharey=True) as (_, axes):
+        for ax, (env, title) in zip(axes, panels.items()):
+            colors = iter(plt_colors())
+            for name, row in rows.items():
+                if row["env"] != env:
+                    continue
+                own = "(" not in name
+                ax.plot([c[0] / 1e6 for c in row["curve"]], [c[1] for c in row["curve"]], marker=".",
+                        color=next(colors), linestyle="-" if own else "--", alpha=0.95 if own else 0.45,
+                        label=f"{name} ({budget_text(row)})")  # fmt: skip
+            ax.axhline(0.5, color="grey", linestyle=":", linewidth=0.8)
+            ax.set(title=title, xlabel="env-steps of the cell (millions)", ylim=(0, 1.05))
+            ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False)
+        axes[0].set_ylabel("kept fraction of in-range edges\n(sampled, in training)")
+
+
+def plt_colors() -> list[str]:
+    """Twenty distinct colours (matplotlib's tab20, dark shades first)."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab20"]
+    return [cmap(i) for i in list(range(0, 20, 2)) + list(range(1, 20, 2))]
 
 
 def lines(rows: dict[str, dict]) -> list[str]:
