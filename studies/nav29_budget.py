@@ -6,7 +6,8 @@
 
 The arms (``studies/sweeps/nav29_budget.yaml``) start from the chain's N=20 MACD-RL model with the N=29 cell's
 config, seed and learning-rate schedule and differ only in the budget: none, or the kept fraction held at 0.5 by a
-PI multiplier. Beside them, the cell as it first ran (a plain Lagrange multiplier, superseded), up to the same steps.
+PI multiplier. Beside them, the cell as it first ran (a plain Lagrange multiplier, superseded). Each run's curve is
+kept up to 700k steps, that cell's last point; the chosen arm went on as Table I's cell ("table1_current").
 The rule, set in the spec before either arm ran: the higher mean validation success over the evaluations from 200k
 steps to the last point both arms reached (at most ``WINDOW_END``); within 2 points, fewer mean steps. Writes
 ``studies/records/nav29_budget.json``, ``studies/records/nav29_budget.png`` and the "nav29_budget" section of
@@ -31,34 +32,31 @@ from sb3_macd.runs import RunDir  # noqa: E402
 RECORD = ROOT / "studies" / "records" / "nav29_budget.json"
 FIGURE = ROOT / "studies" / "records" / "nav29_budget.png"
 WINDOW_START, WINDOW_END = 200_000, 400_000
-#: each run's folder, in the order looked for: the arm chosen continues as the Table I cell
+#: each run's folder and its budget's lagrange_kp (None: no budget). The arm chosen went on as Table I's cell (its
+#: folder moved there), and the cell as first run was moved aside to runs/superseded/
 RUNS = {
-    "no budget": ["runs/sweeps/nav29_budget/nav29_nobudget_macd_s0", "runs/sweeps/table1_current/nav29_macd_s0"],
-    "kept held at 0.5, PI multiplier (kp 30, lr 0.05)": [
-        "runs/sweeps/nav29_budget/nav29_pi_macd_s0",
-        "runs/sweeps/table1_current/nav29_macd_s0",
-    ],
-    "kept held at 0.5, plain multiplier (lr 0.5; the cell as first run, superseded)": [
+    "no budget": ("runs/sweeps/nav29_budget/nav29_nobudget_macd_s0", None),
+    "kept held at 0.5, PI multiplier (kp 30, lr 0.05)": ("runs/sweeps/table1_current/nav29_macd_s0", 30.0),
+    "kept held at 0.5, plain multiplier (lr 0.5; the cell as first run, superseded)": (
         "runs/superseded/table1_current/nav29_macd_s0",
-        "runs/sweeps/table1_current/nav29_macd_s0",
-    ],
+        0.0,
+    ),
 }
 ARMS = tuple(RUNS)[:2]
 KEYS = ("comm/kept_edge_fraction", "comm/lagrange_multiplier")
 UP_TO = 700_000  # the old cell's last point: the record keeps each run's curve up to here
 
 
-def find_run(label: str, folders: list[str]) -> pathlib.Path:
-    """The first of ``folders`` that is this run (its config's budget matches the label's)."""
-    want = None if label == "no budget" else (0.0 if "plain" in label else 30.0)
-    for folder in folders:
-        config = ROOT / folder / "config.yaml"
-        if config.is_file():
-            algo = yaml.safe_load(config.read_text())["algo_kwargs"]
-            kp = None if algo.get("target_kept_fraction") is None else float(algo.get("lagrange_kp", 0.0))
-            if kp == want:
-                return ROOT / folder
-    raise SystemExit(f"--record: no run folder of '{label}' among {folders}")
+def find_run(label: str, folder: str, kp: float | None) -> pathlib.Path:
+    """``folder``, checked to be this run: its config's budget is ``kp``'s."""
+    config = ROOT / folder / "config.yaml"
+    if not config.is_file():
+        raise SystemExit(f"--record: {folder} has no config.yaml (run the probe, on the chain's machine)")
+    algo = yaml.safe_load(config.read_text())["algo_kwargs"]
+    found = None if algo.get("target_kept_fraction") is None else float(algo.get("lagrange_kp", 0.0))
+    if found != kp:
+        raise SystemExit(f"--record: {folder} is not '{label}' (its lagrange_kp is {found}, expected {kp})")
+    return ROOT / folder
 
 
 def read(run: pathlib.Path) -> dict:
@@ -156,7 +154,7 @@ def main() -> None:
     parser.add_argument("--record", action="store_true", help="read the runs' evaluations and TensorBoard logs")
     args = parser.parse_args()
     if args.record:
-        record = {"runs": {label: read(find_run(label, folders)) for label, folders in RUNS.items()}}
+        record = {"runs": {label: read(find_run(label, *where)) for label, where in RUNS.items()}}
         RECORD.write_text(json.dumps(record, indent=1) + "\n")
     if not RECORD.is_file():
         parser.error(f"no record {RECORD.relative_to(ROOT)}: run with --record first")
