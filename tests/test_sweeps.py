@@ -708,3 +708,20 @@ def test_the_nav29_budget_rule_chooses_on_the_window_and_breaks_ties_by_steps():
     assert table[-1].startswith(f"Chosen: **{pi}**")
     record["runs"][pi] = run((100_000, 0.89, 25))
     assert study.lines(record)[-1].startswith("No choice yet")
+
+
+def test_compute_trend_recovers_a_power_law_above_the_floor_and_projects_it():
+    study = load_script("studies/compute_trend.py")
+    floor, scale, b = 11.0, 400.0, 0.5  # steps = F + A t^-b, the gap halving every 2 doublings (b = 0.5)
+    evaluations = [{"timesteps": t, "steps": floor + scale * (t / 1e5) ** -b} for t in range(100_000, 4_000_001, 100_000)]
+    fit = study.exponent(evaluations, floor, 2_000_000, 4_000_000)
+    assert fit["points"] == 20 and abs(fit["b"] - b) < 1e-9 and fit["se"] < 1e-9
+    start = evaluations[-1]["steps"]
+    projected = study.project(start, floor, fit, 10.0)["steps"]
+    assert abs(projected - (floor + scale * (4e7 / 1e5) ** -b)) < 1e-9  # the curve itself, 10x further on
+    # a fit that does not shrink the gap projects no change; a point at or below the floor is left out of the fit
+    flat = study.exponent([{"timesteps": t, "steps": 30.0 + t / 1e7} for t in (1e6, 2e6, 3e6, 4e6)], floor, 0, 4e6)
+    assert flat["b"] < 0 and study.project(30.4, floor, flat, 10.0)["steps"] == 30.4
+    below = [*evaluations[-5:], {"timesteps": 4_000_000, "steps": floor}]
+    assert study.exponent(below, floor, 3_500_000, 4_000_000)["points"] == 5
+    assert study.exponent(evaluations[:2], floor, 0, 4e6) is None  # 2 points: no line
