@@ -277,6 +277,24 @@ def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(ti
     )
 
 
+def test_refresh_chains_keeps_the_chains_it_finds_then_writes_then_checks_every_record_that_reads_them(tmp_path):
+    sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/refresh_chains.py
+    import refresh_chains
+
+    assert refresh_chains.commands(tmp_path) == []  # no chain on this machine: nothing to keep
+    (tmp_path / "runs" / "sweeps" / "table2_current").mkdir(parents=True)
+    steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
+    assert steps[0] == ["tools/keep_wip.py", "runs/sweeps/table2_current", "models/wip/table2_current"]
+    assert steps[1] == ["studies/filter_drift.py", "--record", "runs/sweeps/table2_current"]  # only what it has
+    written = [s[0] for s in steps if len(s) == 1]
+    checked = [s[0] for s in steps if s[1:] == ["--check"]]
+    assert set(refresh_chains.STUDIES) == set(written) and checked == ["studies/filter_drift.py", *written]
+    assert steps.index([checked[0], "--check"]) > max(steps.index([w]) for w in written)  # checks after every write
+    # what it checks is what CI checks
+    ci = (CONFIG_DIR.parents[1] / ".ci" / "run").read_text()
+    assert all(f"python {script} --check" in ci for script in checked)
+
+
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
     assert train_tiny(tiny_config, tmp_path / "run") == 0
     result = subprocess.run(

@@ -1,0 +1,54 @@
+"""Keep the current design's chains in ``models/wip`` and regenerate every record that reads them, in one command.
+
+    python tools/refresh_chains.py            # then commit models/wip, benchmarks/RESULTS.md and studies/records
+
+For each chain this machine has (``runs/sweeps/table1_current``, ``runs/sweeps/table2_current``):
+``tools/keep_wip.py`` into ``models/wip/<name>``; then ``studies/filter_drift.py --record`` over those folders,
+``studies/chain_progress.py`` and ``studies/compute_trend.py``, which read ``models/wip``, and the ``--check`` of
+each, so that the commit that follows passes CI's checks (a refreshed ``models/wip`` with a stale RESULTS section
+does not). Safe while the drivers run: a checkpoint is renamed into place whole. Run it whenever a cell ends, and
+before a session ends: a machine that stops takes the runs with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import subprocess
+import sys
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sb3_macd.cli import OneLineErrorParser  # noqa: E402
+
+CHAINS = ("table1_current", "table2_current")
+#: the studies whose records or sections read the chains' run folders or models/wip
+STUDIES = ("studies/chain_progress.py", "studies/compute_trend.py")
+
+
+def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
+    """What a refresh runs, in order, for the chains that ``root/runs/sweeps`` holds (none: nothing)."""
+    sweeps = [f"runs/sweeps/{name}" for name in CHAINS if (root / "runs" / "sweeps" / name).is_dir()]
+    if not sweeps:
+        return []
+    python = sys.executable
+    keep = [[python, "tools/keep_wip.py", sweep, f"models/wip/{pathlib.Path(sweep).name}"] for sweep in sweeps]
+    write = [[python, "studies/filter_drift.py", "--record", *sweeps], *([python, s] for s in STUDIES)]
+    check = [[python, script, "--check"] for script in ("studies/filter_drift.py", *STUDIES)]
+    return [*keep, *write, *check]
+
+
+def main() -> None:
+    parser = OneLineErrorParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.parse_args()
+    todo = commands()
+    if not todo:
+        parser.error(f"no chain under {ROOT / 'runs' / 'sweeps'} (expected one of {', '.join(CHAINS)})")
+    for command in todo:
+        print("+", " ".join(command[1:]), flush=True)
+        subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+if __name__ == "__main__":
+    main()
