@@ -30,6 +30,7 @@ import pathlib
 import sys
 
 import numpy as np
+from scipy.stats import linregress
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -69,13 +70,8 @@ def exponent(evaluations: list[dict], floor: float, low: float, high: float) -> 
               for e in evaluations if low < e["timesteps"] <= high and e["steps"] > floor]  # fmt: skip
     if len(points) < 3:
         return None
-    x, y = np.array(points).T
-    design = np.stack([np.ones_like(x), x - x.mean()], axis=1)
-    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
-    residual = y - design @ coef
-    variance = float(residual @ residual) / (len(x) - 2)
-    se = math.sqrt(variance / float(((x - x.mean()) ** 2).sum()))
-    return {"points": len(points), "b": -float(coef[1]) / math.log(2), "se": se / math.log(2)}
+    fit = linregress(*np.array(points).T)
+    return {"points": len(points), "b": -float(fit.slope) / math.log(2), "se": float(fit.stderr) / math.log(2)}
 
 
 def project(start: float, floor: float, fit: dict, factor: float) -> dict:
@@ -94,7 +90,7 @@ def cells() -> dict[str, dict]:
             continue
         record = json.loads(done.read_text())
         evaluations = read_jsonl(folder / "evaluations.jsonl")
-        found[folder.name] = {"evaluations": evaluations, "chosen": record["chosen"], "episodes": record["pick_episodes"]}
+        found[folder.name] = {"evaluations": evaluations, "chosen": record["chosen"]}
     return found
 
 
