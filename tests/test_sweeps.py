@@ -725,3 +725,73 @@ def test_compute_trend_recovers_a_power_law_above_the_floor_and_projects_it():
     below = [*evaluations[-5:], {"timesteps": 4_000_000, "steps": floor}]
     assert study.exponent(below, floor, 3_500_000, 4_000_000)["points"] == 5
     assert study.exponent(evaluations[:2], floor, 0, 4e6) is None  # 2 points: no line
+
+
+def _fake_cell(folder, depends_on=None, chosen_steps=400, minutes=10.0, start=0):
+    """A finished sweep cell's folder as the sweep leaves it: its records and its chosen model (bytes)."""
+    folder.mkdir(parents=True)
+    chosen = {"file": "best_model.zip", "timesteps": chosen_steps, "success": 1.0, "steps": 20.0}
+    record = {"cell": {"depends_on": depends_on}, "chosen": chosen, "candidates": [chosen], "pick_episodes": 300,
+              "result": {"timesteps": 600, "wall_time_min": minutes}}  # fmt: skip
+    (folder / sweeps.DONE_FILE).write_text(json.dumps(record))
+    segments = [{"from_timesteps": start, "to_timesteps": 600}]
+    training = {"timesteps": 600, "wall_time_min": minutes, "machine": "m", "segments": segments}
+    (folder / "training.json").write_text(json.dumps(training))
+    (folder / "config.yaml").write_text("env: predator_prey\n")
+    (folder / "evaluations.jsonl").write_text("{}\n")
+    (folder / "best_model.zip").write_bytes(folder.name.encode())
+    return chosen
+
+
+def test_a_shipped_chain_cell_adds_up_its_chain_and_keeps_its_candidates(tmp_path):
+    from sb3_macd.runs import RunDir
+
+    pick = load_script("tools/pick.py")
+    _fake_cell(tmp_path / "a", chosen_steps=300, minutes=10.0)
+    _fake_cell(tmp_path / "b", depends_on="a", chosen_steps=500, minutes=20.0)
+    chosen = _fake_cell(tmp_path / "c", depends_on="b", chosen_steps=400, minutes=30.0)
+    run = RunDir(tmp_path / "c")
+    stages = pick.chain_stages(run)
+    assert [(s["run"], s["timesteps"], s["wall_time_min"]) for s in stages] == [
+        (str(tmp_path / "a"), 300, 10.0),
+        (str(tmp_path / "b"), 500, 20.0),
+    ]
+    assert pick.chain_stages(RunDir(tmp_path / "a")) == []
+    models = tmp_path / "models"
+    models.mkdir()
+    print(pick.ship(run, "team_macd", chosen, [chosen, {**chosen, "steps": 25.0}], stages, 300, models=models, against="x"))
+    assert (models / "team_macd.zip").read_bytes() == b"c"
+    train = json.loads((models / "team_macd.train.json").read_text())
+    assert (train["timesteps"], train["wall_time_min"]) == (300 + 500 + 400, 60.0)
+    best = json.loads((models / "team_macd.best.json").read_text())
+    assert len(best["candidates"]) == 2 and best["against"] == "x"  # the verdict no longer replaces the candidates
+
+
+def test_a_team_ships_whole_only_when_its_joint_validation_score_beats_the_replaced_teams(tmp_path, monkeypatch):
+    team = load_script("tools/pick_team.py")
+    sweep = tmp_path / "sweep"
+    for method in ("macd", "transfer", "none"):
+        _fake_cell(sweep / f"pp7v4_{method}_s0")
+    rivals = tmp_path / "old"
+    rivals.mkdir()
+    for method in ("macd", "transfer"):
+        (rivals / f"t_evade_{method}.zip").write_bytes(b"old")
+    new = {"macd": 21.0, "transfer": 19.0, "none": 30.0}  # macd alone is worse than its rival: the team decides
+    old = {"macd": 20.0, "transfer": 21.0}
+    monkeypatch.setattr(team.pick, "_other_task", lambda rival, run: "")
+    monkeypatch.setattr(team.pick, "choose", lambda run, n: ({"success": 1.0, "steps": new[run.path.name.split("_")[1]]}, []))
+    monkeypatch.setattr(team.pick, "rival_score", lambda z, n: {"success": 1.0, "steps": old[z.stem.split("_")[-1]]})
+    shipped = []
+    monkeypatch.setattr(team.pick, "ship", lambda run, name, *a, **k: shipped.append(name) or name)
+    argv = ["pick_team.py", str(sweep), "pp7v4", "t", "--against", str(rivals / "t_evade_{method}.zip")]
+    monkeypatch.setattr(sys, "argv", argv)
+    team.main()  # joint 20.0 steps against 20.5
+    assert shipped == ["t_macd", "t_transfer", "t_none"]
+    shipped.clear()
+    old["transfer"] = 19.5  # joint 20.0 against 19.75: nothing ships
+    with pytest.raises(SystemExit, match="stays"):
+        team.main()
+    assert shipped == []
+    monkeypatch.setattr(sys, "argv", argv[:-1] + ["old/t_evade.zip"])  # no {method}: one-line error, no work
+    with pytest.raises(SystemExit):
+        team.main()

@@ -8,6 +8,8 @@ from training and from the evaluation seeds of the tables), then the fewest step
 ``<name>.yaml`` (the run's config), ``<name>.train.json``, ``<name>.evaluations.jsonl`` and ``<name>.best.json``
 (which candidate, and the others' scores). ``--stages`` takes the ``train.json`` records of earlier stages: the
 shipped ``train.json`` then adds up the stages' timesteps (up to the chosen model) and minutes (whole runs).
+Without it, a chained sweep cell's ``train.json`` adds up its chain from the earlier cells' own records
+(``depends_on``: each up to the model it handed on).
 A finished sweep cell (``sweep_cell.json``, ``python train.py --sweep``) already chose by this rule: its choice is
 reused when it was made on as many validation episodes and the run has not been trained further since.
 
@@ -79,39 +81,84 @@ def main() -> None:
     other = _other_task(rival, run) if rival.is_file() else ""
     if other and not args.replace:
         parser.error(f"{rival} was trained on another task ({other}): pass --against a model of this task, or --replace")
-    record = run.training()
-    best, scores = _sweep_choice(args.run, args.episodes, record["timesteps"]) or choose_model(args.run, args.episodes)
+    best, scores = choose(run, args.episodes)
     for score in scores:
         print(score)
     verdict = None if other else _against_shipped(rival, best, args.episodes)  # another task's scores say nothing
     if verdict is not None:
-        better, scores = verdict
-        print(scores)
+        better, against = verdict
+        print(against)
         if not better and not args.replace:
             raise SystemExit(f"not shipped: models/{args.name}.zip stays (validation prefers {rival}; --replace overrides)")
+    stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages] if args.stages else chain_stages(run)
+    print(ship(run, args.name, best, scores, stages, args.episodes, args.archive, against=verdict and verdict[1]))
+
+
+def choose(run: RunDir, episodes: int) -> tuple[dict, list[dict]]:
+    """The run's model by the checkpoint rule: a finished sweep cell's own choice when it still holds, else chosen
+    now on ``episodes`` validation episodes. Returns the chosen candidate's scores and everyone's."""
+    trained = run.training()["timesteps"]
+    return _sweep_choice(run.path, episodes, trained) or choose_model(run.path, episodes)
+
+
+def ship(
+    run: RunDir,
+    name: str,
+    best: dict,
+    scores: list[dict],
+    stages: list[dict],
+    episodes: int,
+    archive_dir: pathlib.Path | None = None,
+    against: str | None = None,
+    models: pathlib.Path = HERE,
+) -> str:
+    """Copy ``run``'s chosen model ``best`` to ``models/<name>.zip`` with its config and records (``stages``: the
+    ``train.json`` records of the stages before this run, added up), first moving a replaced model's files to
+    ``archive_dir``. ``against`` is the line that says why it replaced the shipped one. Returns what it did."""
     chosen = _chosen_file(run, best)
     if chosen is None:
-        raise SystemExit(f"not shipped: the chosen {best['file']} is not in {args.run} (nor its {CHOSEN_MODEL_FILE})")
-    if args.archive is not None and (HERE / f"{args.name}.zip").is_file():
-        archive(HERE, args.name, args.archive)
-    shutil.copy(chosen, HERE / f"{args.name}.zip")
-    shutil.copy(run.config_file, HERE / f"{args.name}.yaml")
-    shutil.copy(run.evaluations_file, HERE / f"{args.name}.evaluations.jsonl")
-    stages = [json.loads(pathlib.Path(p).read_text()) for p in args.stages]
+        raise SystemExit(f"not shipped: the chosen {best['file']} is not in {run.path} (nor its {CHOSEN_MODEL_FILE})")
+    if archive_dir is not None and (models / f"{name}.zip").is_file():
+        archive(models, name, archive_dir)
+    record = run.training()
+    shutil.copy(chosen, models / f"{name}.zip")
+    shutil.copy(run.config_file, models / f"{name}.yaml")
+    shutil.copy(run.evaluations_file, models / f"{name}.evaluations.jsonl")
     train = {
         "timesteps": sum(int(s["timesteps"]) for s in stages) + best["timesteps"] - _start(record),
         "wall_time_min": round(sum(float(s["wall_time_min"]) for s in stages) + record["wall_time_min"], 2),
         "machine": record["machine"],
         "stages": [
             *stages,
-            {"run": str(args.run), "timesteps": best["timesteps"] - _start(record), "wall_time_min": record["wall_time_min"]},
+            {"run": str(run.path), "timesteps": best["timesteps"] - _start(record), "wall_time_min": record["wall_time_min"]},
         ],  # fmt: skip
     }
-    (HERE / f"{args.name}.train.json").write_text(json.dumps(train, indent=1))
-    note = {"chosen": best, "candidates": scores, "validation_episodes": args.episodes, "validation_seed": VALIDATION_SEED,
+    (models / f"{name}.train.json").write_text(json.dumps(train, indent=1))
+    note = {"chosen": best, "candidates": scores, "validation_episodes": episodes, "validation_seed": VALIDATION_SEED,
             "rule": "highest validation success, then fewest steps"}  # fmt: skip
-    (HERE / f"{args.name}.best.json").write_text(json.dumps(note, indent=1))
-    print(f"shipped {chosen} as models/{args.name}.zip")
+    if against:
+        note["against"] = against
+    (models / f"{name}.best.json").write_text(json.dumps(note, indent=1))
+    return f"shipped {chosen} as models/{name}.zip"
+
+
+def chain_stages(run: RunDir) -> list[dict]:
+    """The stages a chained sweep cell started from (``depends_on``, the cells beside it), oldest first: each its
+    run, the timesteps up to the model it handed on and its whole wall-clock minutes; [] for any other run."""
+    record = run.sweep_cell()
+    parent = record and record["cell"].get("depends_on")
+    if not parent:
+        return []
+    earlier = RunDir(run.path.parent / parent)
+    done = earlier.sweep_cell()
+    if done is None:
+        raise SystemExit(f"not shipped: {run.path} started from {earlier.path}, which holds no sweep_cell.json")
+    own = {
+        "run": str(earlier.path),
+        "timesteps": int(done["chosen"]["timesteps"]) - _start(earlier.training()),
+        "wall_time_min": float(done["result"]["wall_time_min"]),
+    }
+    return [*chain_stages(earlier), own]
 
 
 def archive(models: pathlib.Path, name: str, dest: pathlib.Path) -> list[str]:
@@ -162,15 +209,22 @@ def _against_shipped(shipped_zip: pathlib.Path, new: dict, episodes: int) -> tup
     is its ``.best.json``'s when that was made on these episodes, else it is measured."""
     if not shipped_zip.is_file():
         return None
-    shipped = recorded_choice(shipped_zip.with_suffix(".best.json"), episodes)
-    if shipped is None:  # scored on other episodes, or never: score it on these
-        summary = evaluate_saved_model(shipped_zip, episodes, VALIDATION_SEED)[0].summary()
-        shipped = {"success": summary["success_mean"] / 100, "steps": summary["steps_mean"]}
+    shipped = rival_score(shipped_zip, episodes)
     better = rule_key(new) > rule_key(shipped)
     return better, (
         f"{'better' if better else 'not better'} on {episodes} validation episodes: {new['success']:.1%} / "
         f"{new['steps']:.2f} steps against the shipped {shipped['success']:.1%} / {shipped['steps']:.2f}"
     )
+
+
+def rival_score(model_zip: pathlib.Path, episodes: int) -> dict:
+    """A shipped (or ``--against``) model's validation score: its ``.best.json``'s when made on these episodes,
+    else measured on them."""
+    score = recorded_choice(model_zip.with_suffix(".best.json"), episodes)
+    if score is None:  # scored on other episodes, or never: score it on these
+        summary = evaluate_saved_model(model_zip, episodes, VALIDATION_SEED)[0].summary()
+        score = {"success": summary["success_mean"] / 100, "steps": summary["steps_mean"]}
+    return score
 
 
 def _start(record: dict) -> int:

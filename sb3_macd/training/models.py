@@ -269,12 +269,15 @@ def rule_key(score: dict[str, Any]) -> tuple[float, float]:
 
 
 def recorded_choice(best_file: str | os.PathLike, episodes: int, seed: int = VALIDATION_SEED) -> dict[str, Any] | None:
-    """The chosen model's scores that a shipped model's ``<name>.best.json`` (written by ``tools/pick.py``) holds,
+    """The chosen model's scores that a shipped model's ``<name>.best.json`` holds (written by ``tools/pick.py``, or
+    a sweep cell's ``sweep_cell.json`` copied there, whose ``pick_episodes`` the sweep ran on ``VALIDATION_SEED``),
     when they were made on these validation episodes; None when there is no record or it was made on others."""
     best_file = pathlib.Path(best_file)
     if not best_file.is_file():
         return None
     record = json.loads(best_file.read_text())
+    if "pick_episodes" in record:  # a sweep cell's record: chosen by the sweep on the validation seeds
+        record = {**record, "validation_episodes": record["pick_episodes"], "validation_seed": VALIDATION_SEED}
     same = record.get("validation_episodes") == episodes and record.get("validation_seed") == seed
     return record["chosen"] if same else None
 
