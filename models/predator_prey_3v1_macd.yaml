@@ -1,21 +1,15 @@
 env: predator_prey
 env_kwargs:
-  # the first design's observation slots (these defaults changed)
-  k_predators: 3
-  k_preys: 2
-  k_obstacles: 2
   n_predators: 3
   n_preys: 1
   n_obstacles: 2
   max_steps: 100
+  prey_policy: evade
 method: macd
 seed: 0
 n_envs: 32
 total_timesteps: 600000
 policy_kwargs:
-  # the first design: a flat observation MLP and one pooled team value
-  critic: team
-  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
@@ -38,10 +32,11 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   cd_kl_weight: 0.1
-  ratio_mode: joint
-  target_kept_fraction: 0.4
+  target_kept_fraction: 0.5
   lagrange_lr: 0.5
   comm_coef: 0.0
+  store_cognition_noise: true
+  separate_gate_clip: true
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
@@ -52,4 +47,5 @@ max_minutes: null
 normalize_reward: true
 success_bonus: 0.0
 coverage_bonus: 0.0
+uncovered_penalty: 0.0
 torch_threads: 1

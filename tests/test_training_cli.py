@@ -246,8 +246,9 @@ def test_ship_names_the_task_settings_that_are_not_the_scenarios_defaults():
     import ship
 
     repo = CONFIG_DIR.parents[1]
-    assert ship._task_note(repo / "models" / "predator_prey_5v2_macd.zip") == ""  # the team is the heading's
-    assert ship._task_note(repo / "benchmarks/paper/prey/predator_prey_7v2_evade_macd.zip") == ", prey_policy evade"
+    first_design = repo / "benchmarks/paper/table2/first_design/predator_prey_5v2_macd.zip"  # the default prey
+    assert ship._task_note(first_design) == ""  # the team is the heading's
+    assert ship._task_note(repo / "models" / "predator_prey_5v2_macd.zip") == ", prey_policy evade"
 
 
 def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(tiny_config, tmp_path):
@@ -282,17 +283,24 @@ def test_refresh_chains_keeps_the_chains_it_finds_then_writes_then_checks_every_
     import refresh_chains
 
     assert refresh_chains.commands(tmp_path) == []  # no chain on this machine: nothing to keep
-    (tmp_path / "runs" / "sweeps" / "table2_current").mkdir(parents=True)
+    (tmp_path / "runs" / "sweeps" / "table1_current").mkdir(parents=True)
     steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
-    assert steps[0] == ["tools/keep_wip.py", "runs/sweeps/table2_current", "models/wip/table2_current"]
-    assert steps[1] == ["studies/filter_drift.py", "--record", "runs/sweeps/table2_current"]  # only what it has
+    assert steps[0] == ["tools/keep_wip.py", "runs/sweeps/table1_current", "models/wip/table1_current"]
+    assert steps[1] == ["studies/filter_drift.py", "--record", "runs/sweeps/table1_current"]  # only what it has
     written = [s[0] for s in steps if len(s) == 1]
     checked = [s[0] for s in steps if s[1:] == ["--check"]]
     assert set(refresh_chains.STUDIES) == set(written) and checked == ["studies/filter_drift.py", *written]
     assert steps.index([checked[0], "--check"]) > max(steps.index([w]) for w in written)  # checks after every write
+    # an ended chain keeps its records alone, for good, and its section is written and checked from them
+    (tmp_path / "runs" / "sweeps" / "table2_current").mkdir(parents=True)
+    steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
+    records, script = refresh_chains.ENDED["table2_current"]
+    assert ["tools/keep_wip.py", "runs/sweeps/table2_current", records, "--records-only"] in steps
+    assert not any("models/wip/table2_current" in s for s in steps)
+    assert steps.index([script, "--records-only"]) < steps.index([script, "--records-only", "--check"])
     # what it checks is what CI checks
     ci = (CONFIG_DIR.parents[1] / ".ci" / "run").read_text()
-    assert all(f"python {script} --check" in ci for script in checked)
+    assert all(f"python {' '.join(s[:-1])} --check" in ci for s in steps if s[-1] == "--check")
 
 
 def test_evaluating_a_model_on_another_scenario_is_a_one_line_error(tiny_config, tmp_path):
