@@ -1,21 +1,15 @@
 env: predator_prey
 env_kwargs:
-  # the first design's observation slots (these defaults changed)
-  k_predators: 3
-  k_preys: 2
-  k_obstacles: 2
   n_predators: 7
   n_preys: 4
   n_obstacles: 2
   max_steps: 100
+  prey_policy: evade
 method: macd
 seed: 0
 n_envs: 32
 total_timesteps: 600000
 policy_kwargs:
-  # the first design: a flat observation MLP and one pooled team value
-  critic: team
-  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
@@ -24,6 +18,7 @@ policy_kwargs:
   edge_fn: monotone
   edge_threshold: 1.0
   kl_norm: true
+  detach_kl: true
 algo_kwargs:
   n_steps: 128
   batch_size: 1024
@@ -36,16 +31,21 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  ratio_mode: joint
-  target_kept_fraction: 0.4
+  cd_kl_weight: 0.1
+  target_kept_fraction: 0.5
   lagrange_lr: 0.5
   comm_coef: 0.0
+  store_cognition_noise: true
+  separate_gate_clip: true
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.9
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 0.0
 coverage_bonus: 0.0
+uncovered_penalty: 0.0
 torch_threads: 1

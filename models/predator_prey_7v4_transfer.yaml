@@ -1,21 +1,15 @@
 env: predator_prey
 env_kwargs:
-  # the first design's observation slots (these defaults changed)
-  k_predators: 3
-  k_preys: 2
-  k_obstacles: 2
   n_predators: 7
   n_preys: 4
   n_obstacles: 2
   max_steps: 100
+  prey_policy: evade
 method: transfer
 seed: 0
 n_envs: 32
 total_timesteps: 600000
 policy_kwargs:
-  # the first design: a flat observation MLP and one pooled team value
-  critic: team
-  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
@@ -33,13 +27,15 @@ algo_kwargs:
   vf_coef: 0.5
   max_grad_norm: 0.5
   cd_coef: 0.05
-  ratio_mode: joint
 eval_freq: 100000
 eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: null
 curriculum_threshold: 0.9
+stop_success: null
+max_minutes: null
 normalize_reward: true
 success_bonus: 0.0
 coverage_bonus: 0.0
+uncovered_penalty: 0.0
 torch_threads: 1
