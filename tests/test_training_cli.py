@@ -291,13 +291,18 @@ def test_refresh_chains_keeps_the_chains_it_finds_then_writes_then_checks_every_
     checked = [s[0] for s in steps if s[1:] == ["--check"]]
     assert set(refresh_chains.STUDIES) == set(written) and checked == ["studies/filter_drift.py", *written]
     assert steps.index([checked[0], "--check"]) > max(steps.index([w]) for w in written)  # checks after every write
-    # an ended chain keeps its records alone, for good, and its section is written and checked from them
+    # a chain with a records folder: kept in models/wip while that folder is there, its section written and checked
     (tmp_path / "runs" / "sweeps" / "table2_current").mkdir(parents=True)
+    (tmp_path / "models" / "wip" / "table2_current").mkdir(parents=True)
+    records, script = refresh_chains.RECORDS["table2_current"]
     steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
-    records, script = refresh_chains.ENDED["table2_current"]
+    assert ["tools/keep_wip.py", "runs/sweeps/table2_current", "models/wip/table2_current"] in steps
+    assert steps.index([script, "--records-only"]) < steps.index([script, "--records-only", "--check"])
+    # once it ended and models/wip/<name> was removed: its records alone, for good, where the section reads them
+    (tmp_path / "models" / "wip" / "table2_current").rmdir()
+    steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
     assert ["tools/keep_wip.py", "runs/sweeps/table2_current", records, "--records-only"] in steps
     assert not any("models/wip/table2_current" in s for s in steps)
-    assert steps.index([script, "--records-only"]) < steps.index([script, "--records-only", "--check"])
     # what it checks is what CI checks
     ci = (CONFIG_DIR.parents[1] / ".ci" / "run").read_text()
     assert all(f"python {' '.join(s[:-1])} --check" in ci for s in steps if s[-1] == "--check")

@@ -7,9 +7,10 @@ For each chain this machine has (``runs/sweeps/table1_current``, ``runs/sweeps/t
 ``studies/chain_progress.py`` and ``studies/compute_trend.py``, which read ``models/wip``, and the ``--check`` of
 each, so that the commit that follows passes CI's checks (a refreshed ``models/wip`` with a stale RESULTS section
 does not). Safe while the drivers run: a checkpoint is renamed into place whole. Run it whenever a cell ends, and
-before a session ends: a machine that stops takes the runs with it. A chain that has ended (``ENDED``) keeps its
-records alone, for good, where its section script reads them (``--records-only``, no model or checkpoint), and that
-script's section is written and checked too.
+before a session ends: a machine that stops takes the runs with it. A chain with a records folder (``RECORDS``)
+keeps them there for good once it has ended and its ``models/wip/<name>`` was removed (the end of the chain,
+models/wip/README.md): its records alone (``--records-only``, no model or checkpoint); the section script that tables
+them from there is written and checked too.
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ from sb3_macd.cli import OneLineErrorParser  # noqa: E402
 CHAINS = ("table1_current", "table2_current")
 #: the studies whose records or sections read the chains' run folders or models/wip
 STUDIES = ("studies/chain_progress.py", "studies/compute_trend.py")
-#: chains that ended: where their records stay for good, and the script whose section tables them from there
-ENDED = {"table2_current": ("benchmarks/paper/table2/current", "benchmarks/paper/table2.py")}
+#: where a chain's records stay for good once it ended, and the script whose section tables them from there
+RECORDS = {"table2_current": ("benchmarks/paper/table2/current", "benchmarks/paper/table2.py")}
 
 
 def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
@@ -40,10 +41,11 @@ def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
     keep, sections = [], []
     for sweep in sweeps:
         name = pathlib.Path(sweep).name
-        if name in ENDED:
-            records, script = ENDED[name]
-            keep.append([python, "tools/keep_wip.py", sweep, records, "--records-only"])
+        records, script = RECORDS.get(name, (None, None))
+        if script is not None:
             sections.append([script, "--records-only"])
+        if records is not None and not (root / "models" / "wip" / name).is_dir():  # ended: its records alone
+            keep.append([python, "tools/keep_wip.py", sweep, records, "--records-only"])
         else:
             keep.append([python, "tools/keep_wip.py", sweep, f"models/wip/{name}"])
     scripts = [["studies/filter_drift.py"], *([s] for s in STUDIES), *sections]
