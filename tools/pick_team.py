@@ -64,22 +64,23 @@ def main() -> None:
                 parser.error(f"{rival} was trained on another task ({other}): pass --against models of this task")
             rivals[method] = rival
     chosen = {m: pick.choose(run, args.episodes) for m, run in runs.items()}
+    verdict = None
     if rivals:
         new = joint([chosen[m][0] for m in rivals])
         old = joint([pick.rival_score(rivals[m], args.episodes) for m in rivals])
+        better = rule_key(new) > rule_key(old)
         verdict = (
-            f"{'better' if rule_key(new) > rule_key(old) else 'not better'} on {args.episodes} validation episodes, "
-            f"the mean over {', '.join(rivals)}: {new['success']:.1%} / {new['steps']:.2f} steps against the replaced "
-            f"team's {old['success']:.1%} / {old['steps']:.2f}"
+            f"{'better' if better else 'not better'} on {args.episodes} validation episodes, the mean over "
+            f"{', '.join(rivals)}: {new['success']:.1%} / {new['steps']:.2f} steps against the replaced team's "
+            f"{old['success']:.1%} / {old['steps']:.2f}"
         )
         print(verdict)
-        if rule_key(new) <= rule_key(old):
+        if not better:
             raise SystemExit(f"not shipped: the replaced team {args.name} stays")
     for method, run in runs.items():
         best, scores = chosen[method]
-        against = verdict if rivals else None
         stages = pick.chain_stages(run)
-        print(pick.ship(run, f"{args.name}_{method}", best, scores, stages, args.episodes, args.archive, against=against))
+        print(pick.ship(run, f"{args.name}_{method}", best, scores, stages, args.episodes, args.archive, against=verdict))
 
 
 if __name__ == "__main__":

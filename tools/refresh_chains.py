@@ -41,13 +41,14 @@ def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
     keep, sections = [], []
     for sweep in sweeps:
         name = pathlib.Path(sweep).name
-        records, script = RECORDS.get(name, (None, None))
-        if script is not None:
+        wip = f"models/wip/{name}"
+        if name in RECORDS:
+            records, script = RECORDS[name]
             sections.append([script, "--records-only"])
-        if records is not None and not (root / "models" / "wip" / name).is_dir():  # ended: its records alone
-            keep.append([python, "tools/keep_wip.py", sweep, records, "--records-only"])
-        else:
-            keep.append([python, "tools/keep_wip.py", sweep, f"models/wip/{name}"])
+            if not (root / wip).is_dir():  # ended: its records alone, for good
+                keep.append([python, "tools/keep_wip.py", sweep, records, "--records-only"])
+                continue
+        keep.append([python, "tools/keep_wip.py", sweep, wip])
     scripts = [["studies/filter_drift.py"], *([s] for s in STUDIES), *sections]
     write = [[python, "studies/filter_drift.py", "--record", *sweeps], *([python, *s] for s in scripts[1:])]
     check = [[python, *s, "--check"] for s in scripts]
