@@ -83,14 +83,18 @@ def merge(recorded: dict | None, read: dict) -> dict:
 
 def record(runs: list[pathlib.Path]) -> None:
     """Read the runs' logs into the record. Runs already recorded and not read now keep their rows."""
+    missing = [str(run) for run in runs if not run.is_dir()]
+    if missing:
+        raise SystemExit(f"expected run or sweep folders, found no folder {', '.join(missing)}")
     folders = []
     for run in runs:
         if (run / "tb").is_dir():
             folders.append(run)
         else:  # a sweep folder: its MACD-RL cells
             folders += sorted(p for p in run.glob("*_macd_s*") if (p / "tb").is_dir())
-    if not folders:
-        raise SystemExit(f"no run with TensorBoard logs under {', '.join(map(str, runs))}")
+    if not folders:  # e.g. runs restored from models/wip on a new machine, before they log again
+        print(f"no run with TensorBoard logs under {', '.join(map(str, runs))}: the record keeps its rows")
+        return
     rows = json.loads(RECORD.read_text()) if RECORD.is_file() else {}
     for folder in folders:
         rows[folder.name] = merge(rows.get(folder.name), read_run(folder))

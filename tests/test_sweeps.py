@@ -659,6 +659,13 @@ def test_filter_drift_merges_a_run_read_again_and_keeps_the_runs_it_did_not_read
     assert rows["b_macd_s0"]["curve"] == [[100000, 0.8]]
     with pytest.raises(SystemExit, match="no row 'c_macd_s0'"):
         study.supersede("c_macd_s0", "x", "y")
+    # a sweep restored on a new machine, no cell logging yet: nothing is read and the record stays as it was
+    before = study.RECORD.read_text()
+    (tmp_path / "restored" / "c_macd_s0").mkdir(parents=True)
+    study.record([tmp_path / "restored"])
+    assert study.RECORD.read_text() == before
+    with pytest.raises(SystemExit, match="found no folder"):
+        study.record([tmp_path / "no_such_sweep"])
 
 
 def test_the_update_drift_study_tables_the_first_updates_and_the_probes():
