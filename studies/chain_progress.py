@@ -355,7 +355,8 @@ def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path, superseded: pat
         where += f" and `{shown(superseded)}/<cell>/sweep_eval.json`"
     return [
         "",
-        f"{intro} (`python evaluate.py --sweep runs/sweeps/{spec_path.stem}`; {where}): " + how_measured(entries, episodes, seed),
+        f"{intro} (`python evaluate.py --sweep runs/sweeps/{spec_path.stem}`; {where}): "
+        + how_measured(entries, episodes, seed),
         "",
         *text.splitlines(),
     ]
