@@ -334,12 +334,15 @@ def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path, superseded: pat
     """The paper's table of the teams whose cells have all ended, for every method and seed of the spec, each
     chosen model on the evaluation seeds (``sweep_eval.json``, written by ``evaluate.py --sweep`` and kept by
     tools/keep_wip.py); teams still running are left out, so no row mixes ended and missing seeds. With
-    ``superseded``: the table as it stood with the superseded cells kept there in place of the chain's own."""
+    ``superseded``: the table as it stood with the superseded cells kept there in place of the chain's own, for the
+    teams that chain reached."""
     spec = read_yaml(spec_path, "sweep spec")
     folders = sorted(wip.glob("*"))
     if superseded is not None:
         replaced = {path.name for path in superseded.glob("*")}
-        folders = [f for f in folders if f.name not in replaced] + sorted(superseded.glob("*"))
+        teams = {name.split("_")[0] for name in replaced}  # only the teams the superseded chain reached
+        kept = [f for f in folders if f.name not in replaced and f.name.split("_")[0] in teams]
+        folders = kept + sorted(superseded.glob("*"))
     entries, measured = recorded_entries(folders, spec["methods"], spec["seeds"])
     if not entries:
         return []

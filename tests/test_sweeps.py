@@ -587,8 +587,8 @@ def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
     spec.write_text(yaml.safe_dump({"methods": ["macd", "transfer"], "seeds": [0, 1]}))
     rng = np.random.default_rng(0)
 
-    def cell(team, method, seed, steps_mean):
-        folder = tmp_path / "wip" / f"pp{team}_{method}_s{seed}"
+    def cell(team, method, seed, steps_mean, where="wip"):
+        folder = tmp_path / where / f"pp{team}_{method}_s{seed}"
         folder.mkdir(parents=True)
         record = {"env": "predator_prey", "team": team, "method": method, "seed": seed, "id": folder.name}
         (folder / sweeps.DONE_FILE).write_text(json.dumps({"cell": record}))
@@ -606,6 +606,16 @@ def test_chain_progress_tables_only_the_teams_whose_cells_all_ended(tmp_path):
     assert len(rows) == 1 and rows[0].startswith("| 3v1 | 100.0 ± 0.0 | 14.9")
     assert rows[0].rstrip(" |").endswith("| = + + | 20.2")
     assert "Several seeds" in " ".join(lines) and "20 episodes per model on the evaluation seeds 1000000" in " ".join(lines)
+    # a superseded MACD-RL chain that reached 3v1 only: its table has 3v1 with its cells, and no team it never ran
+    cell("5v2", "macd", 1, 15.0)
+    cell("5v2", "transfer", 0, 20.0)
+    cell("5v2", "transfer", 1, 20.0)
+    cell("3v1", "macd", 0, 25.0, where="old")
+    cell("3v1", "macd", 1, 25.0, where="old")
+    lines = chain_progress.evaluation_lines(tmp_path / "wip", spec, superseded=tmp_path / "old")
+    rows = [line for line in lines if line.startswith("| 3v1") or line.startswith("| 5v2")]
+    assert len(rows) == 1 and rows[0].startswith("| 3v1 | 100.0 ± 0.0 | 2") and "| = - - | 20.2" in rows[0]
+    assert len([line for line in chain_progress.evaluation_lines(tmp_path / "wip", spec) if line.startswith("| 5v2")]) == 1
     # cells measured on other episodes cannot share a table
     stored = json.loads((tmp_path / "wip" / "pp3v1_macd_s1" / "sweep_eval.json").read_text())
     stored["key"]["episodes"] = 30
