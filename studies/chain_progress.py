@@ -97,7 +97,7 @@ METHOD_COLORS = {"macd": "tab:blue", "transfer": "tab:orange", "none": "tab:gree
 def plot_table2(curves: dict[str, list[dict]], path: pathlib.Path, title: str) -> None:
     """Validation steps against env-steps, a panel per team: a colour per method, a line per seed; superseded
     cells dashed and faint."""
-    teams = sorted({label.split("_")[0] for label in curves}, key=lambda t: int(t[2:].split("v")[0]) * 10 + int(t[-1]))
+    teams = sorted({cell_team(label) for label in curves}, key=lambda t: int(t[2:].split("v")[0]) * 10 + int(t[-1]))
     grid = dict(figsize=(3.2 * len(teams), 3.8), sharey=True, squeeze=False)
     from matplotlib.ticker import FuncFormatter
 
@@ -122,9 +122,14 @@ def plot_table2(curves: dict[str, list[dict]], path: pathlib.Path, title: str) -
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
 
 
+def cell_team(cell: str) -> str:
+    """A sweep cell's team, from its name ``<team>_<method>_s<seed>``: ``"pp5v2_macd_s0"`` -> ``"pp5v2"``."""
+    return cell.split("_")[0]
+
+
 def team_size(cell: str) -> int:
     """``"nav15_macd_s0 (...)"`` -> 15."""
-    return int(cell.split("_")[0].removeprefix("nav"))
+    return int(cell_team(cell).removeprefix("nav"))
 
 
 def score_references() -> None:
@@ -340,8 +345,8 @@ def evaluation_lines(wip: pathlib.Path, spec_path: pathlib.Path, superseded: pat
     folders = sorted(wip.glob("*"))
     if superseded is not None:
         replaced = {path.name for path in superseded.glob("*")}
-        teams = {name.split("_")[0] for name in replaced}  # only the teams the superseded chain reached
-        kept = [f for f in folders if f.name not in replaced and f.name.split("_")[0] in teams]
+        teams = {cell_team(name) for name in replaced}  # only the teams the superseded chain reached
+        kept = [f for f in folders if f.name not in replaced and cell_team(f.name) in teams]
         folders = kept + sorted(superseded.glob("*"))
     entries, measured = recorded_entries(folders, spec["methods"], spec["seeds"])
     if not entries:
