@@ -106,7 +106,7 @@ def plot_table2(curves: dict[str, list[dict]], path: pathlib.Path, title: str) -
             for label, evals in curves.items():
                 if not label.startswith(f"{team}_"):
                     continue
-                method = label.split("_")[1]
+                method = cell_method(label)
                 superseded = "superseded" in label
                 ax.plot([e["timesteps"] for e in evals], [e["steps"] for e in evals], color=METHOD_COLORS.get(method),
                         linestyle="--" if superseded else "-", alpha=0.35 if superseded else 0.9, marker=".")  # fmt: skip
@@ -125,6 +125,11 @@ def plot_table2(curves: dict[str, list[dict]], path: pathlib.Path, title: str) -
 def cell_team(cell: str) -> str:
     """A sweep cell's team, from its name ``<team>_<method>_s<seed>``: ``"pp5v2_macd_s0"`` -> ``"pp5v2"``."""
     return cell.split("_")[0]
+
+
+def cell_method(cell: str) -> str:
+    """A sweep cell's method, from its name ``<team>_<method>_s<seed>``: ``"pp5v2_macd_s0"`` -> ``"macd"``."""
+    return cell.split("_")[1]
 
 
 def team_size(cell: str) -> int:
@@ -165,8 +170,8 @@ def plot_steps(curves: dict[str, list[dict]], path: pathlib.Path) -> None:
         for ax, n in zip(axes[0], teams):
             for cell, evals in curves.items():
                 if team_size(cell) == n:  # one colour per method in every panel; a superseded cell its own
-                    method = "superseded" if "superseded" in cell else cell.split("_")[1]
-                    color = {"macd": "C0", "transfer": "C1", "none": "C2"}.get(method, "C3")
+                    superseded = "superseded" in cell
+                    color = "tab:red" if superseded else METHOD_COLORS[cell_method(cell)]
                     steps = [e["steps"] for e in evals]
                     ax.plot([e["timesteps"] / 1e6 for e in evals], steps, marker=".", color=color, label=cell)
             paper = float(PAPER[f"nav{n}"].split("/")[1])

@@ -35,7 +35,7 @@ from scipy.stats import linregress
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "studies"))
-from chain_progress import PAPER, REFERENCES, WIP, team_size  # noqa: E402
+from chain_progress import METHOD_COLORS, PAPER, REFERENCES, WIP, cell_method, team_size  # noqa: E402
 from results_md import benchmark_parser, publish, saved_figure  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
@@ -214,14 +214,13 @@ def plot(found: dict[str, dict], cross: dict) -> None:
     floor = floors()
     grid = dict(figsize=(4.2 * len(teams), 4.6), sharey=True, squeeze=False)
     title = "Table I, N >= 15: validation steps against the budget, the power law above the floor to 10x"
-    colors = {"macd": "C0", "transfer": "C1", "none": "C2"}
     with saved_figure(FIGURE, 1, len(teams), title=title, **grid) as (_, axes):
         for ax, n in zip(axes[0], teams):
             f = floor[n]["full"]
             for name, cell in found.items():
                 if team_size(name) != n:
                     continue
-                a, color = analyse(cell, f), colors[name.split("_")[1]]
+                a, color = analyse(cell, f), METHOD_COLORS[cell_method(name)]
                 evals = cell["evaluations"]
                 ax.plot([e["timesteps"] for e in evals], [e["steps"] for e in evals], ".", color=color, label=name)
                 t = np.geomspace(a["budget"], 10 * a["budget"], 20)
@@ -231,7 +230,7 @@ def plot(found: dict[str, dict], cross: dict) -> None:
             for row in cross.get("cross", []):
                 if row["team_size"] == n and row["cell"] in found and row["extends"] in found:
                     budget = sum(max(e["timesteps"] for e in found[c]["evaluations"]) for c in (row["cell"], row["extends"]))
-                    color = colors[row["cell"].split("_")[1]]
+                    color = METHOD_COLORS[cell_method(row["cell"])]
                     ax.plot([budget], [row["steps"]], "x", color=color, markersize=9, label=f"{row['cell']} run at N={n}")
             paper = float(PAPER[f"nav{n}"].split("/")[1])
             ax.axhline(paper, color="black", linestyle="--", linewidth=1, label=f"paper MACD-RL ({paper})")
