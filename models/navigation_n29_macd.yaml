@@ -1,17 +1,11 @@
 env: navigation
 env_kwargs:
-  # the first design's observation slots (these defaults changed)
-  k_agents: 4
-  k_landmarks: 4
   n_agents: 29
 method: macd
 seed: 0
 n_envs: 32
-total_timesteps: 1000000
+total_timesteps: 3000000
 policy_kwargs:
-  # the first design: a flat observation MLP and one pooled team value
-  critic: team
-  obs_layout: null
   hidden_dim: 64
   cognition_dim: 16
   n_heads: 4
@@ -34,13 +28,13 @@ algo_kwargs:
   max_grad_norm: 0.5
   cd_coef: 0.05
   cd_kl_weight: 0.1
-  ratio_mode: joint
-  target_kept_fraction: 0.4
-  lagrange_lr: 0.5
+  target_kept_fraction: 0.5
+  lagrange_lr: 0.05
   comm_coef: 0.0
+  lagrange_kp: 30.0
 eval_freq: 100000
 eval_episodes: 50
-checkpoint_freq: 250000
+checkpoint_freq: 100000
 curriculum: null
 curriculum_threshold: 0.8
 stop_success: null
@@ -48,4 +42,5 @@ max_minutes: null
 normalize_reward: true
 success_bonus: 10.0
 coverage_bonus: 0.0
+uncovered_penalty: 0.0
 torch_threads: 1

@@ -1,0 +1,51 @@
+env: navigation
+env_kwargs:
+  # the first design's observation slots (these defaults changed)
+  k_agents: 4
+  k_landmarks: 4
+  n_agents: 29
+method: macd
+seed: 0
+n_envs: 32
+total_timesteps: 1000000
+policy_kwargs:
+  # the first design: a flat observation MLP and one pooled team value
+  critic: team
+  obs_layout: null
+  hidden_dim: 64
+  cognition_dim: 16
+  n_heads: 4
+  n_hops: 2
+  tau: 1.0
+  edge_fn: monotone
+  edge_threshold: 1.0
+  kl_norm: true
+  detach_kl: true
+algo_kwargs:
+  n_steps: 128
+  batch_size: 1024
+  n_epochs: 4
+  learning_rate: lin_3.0e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  cd_coef: 0.05
+  cd_kl_weight: 0.1
+  ratio_mode: joint
+  target_kept_fraction: 0.4
+  lagrange_lr: 0.5
+  comm_coef: 0.0
+eval_freq: 100000
+eval_episodes: 50
+checkpoint_freq: 250000
+curriculum: null
+curriculum_threshold: 0.8
+stop_success: null
+max_minutes: null
+normalize_reward: true
+success_bonus: 10.0
+coverage_bonus: 0.0
+torch_threads: 1
