@@ -5,10 +5,11 @@
     python studies/chain_progress.py --score-references  # (re)run the scripted controllers the steps figure shows
 
 Reads ``models/wip/<sweep>/<cell>/evaluations.jsonl`` (50 validation episodes at every evaluation, written by
-``train.py --sweep studies/sweeps/<sweep>.yaml``; models/wip/README.md) for ``table1_current`` and
-``table2_current`` and writes a section of benchmarks/RESULTS.md and ``studies/records/<sweep>.png`` (validation
-success and steps against env-steps and against minutes) for each. A chain cut by the end of a session is a curve,
-not a result: no model is chosen until a cell ends.
+``train.py --sweep studies/sweeps/<sweep>.yaml``; models/wip/README.md), or once a chain has ended and its folder
+there was removed, its records kept for good in ``benchmarks/paper/table<1|2>/current/<cell>/``, for
+``table1_current`` and ``table2_current``, and writes a section of benchmarks/RESULTS.md and
+``studies/records/<sweep>.png`` (validation success and steps against env-steps and against minutes) for each. A
+chain cut by the end of a session is a curve, not a result: no model is chosen until a cell ends.
 
 The chain's N=6 start (``models/wip/current_n6``) is scored beside the shipped first-design N=6 models on the same
 300 validation episodes (``--score-start`` writes ``studies/records/table1_current_start.json``; the section reads it),
@@ -49,8 +50,17 @@ def first_design_model(name: str) -> pathlib.Path:
 
 WIP = ROOT / "models" / "wip" / "table1_current"
 WIP_TABLE2 = ROOT / "models" / "wip" / "table2_current"
-#: where Table II's cells' records stay once its chains ended and their models shipped (tools/keep_wip.py --records-only)
+#: where each chain's cells' records stay once it ended and its models shipped (tools/keep_wip.py --records-only)
+RECORDS_TABLE1 = ROOT / "benchmarks" / "paper" / "table1" / "current"
 RECORDS_TABLE2 = ROOT / "benchmarks" / "paper" / "table2" / "current"
+
+
+def chain_folder(wip: pathlib.Path, records: pathlib.Path) -> pathlib.Path:
+    """A chain's run folders: in ``models/wip`` while it runs, its records alone once it has ended."""
+    return wip if wip.is_dir() else records
+
+
+CHAIN_TABLE1 = chain_folder(WIP, RECORDS_TABLE1)
 SPEC_TABLE2 = ROOT / "studies" / "sweeps" / "table2_current.yaml"
 #: Table II's first MACD-RL cell, run without a communication budget before the config held the kept fraction at 0.5
 NOBUDGET = ROOT / "studies" / "records" / "table2_current_nobudget"
@@ -66,7 +76,7 @@ PLAIN_MULTIPLIER_TABLE1 = ROOT / "studies" / "records" / "table1_current_plain_m
 START = ROOT / "studies" / "records" / "table1_current_start.json"
 START_MODELS = {
     "current design, chain start": [
-        WIP.parent / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")
+        ROOT / "models" / "wip" / "current_n6" / f"navigation_n6_{m}.zip" for m in ("macd", "transfer", "none")
     ],
     "first design": [first_design_model(f"navigation_n6_{m}") for m in ("macd", "transfer")],
 }
@@ -229,6 +239,17 @@ def cell_folders(wip: pathlib.Path, *superseded: tuple[pathlib.Path, str]) -> di
     return folders
 
 
+def is_shipped(run: RunDir, chosen: dict, shipped: pathlib.Path) -> bool:
+    """Whether ``shipped`` is the cell's chosen model: the same zip, or (its records alone, the models gone) the same
+    choice in the shipped model's ``.best.json`` (``tools/pick.py`` reuses the sweep's choice)."""
+    if not shipped.is_file():
+        return False
+    if run.chosen_model_file.is_file():
+        return filecmp.cmp(run.chosen_model_file, shipped, shallow=False)
+    best = shipped.with_suffix(".best.json")
+    return best.is_file() and json.loads(best.read_text()).get("chosen") == chosen
+
+
 def chosen_lines(folders: dict[str, pathlib.Path]) -> list[str]:
     """The ended cells' chosen models (``sweep_cell.json``: the checkpoint rule on validation episodes), beside
     the first design's model of the same team and method scored by the same rule on the same episodes (its
@@ -247,8 +268,7 @@ def chosen_lines(folders: dict[str, pathlib.Path]) -> list[str]:
         is_first = first.is_file() and model_design(first) == "first"
         old = recorded_choice(first.with_suffix(".best.json"), record["pick_episodes"]) if is_first else None
         before = "-" if old is None else f"{old['success']:.1%} / {old['steps']:.2f}"
-        chosen_zip = RunDir(folder).chosen_model_file
-        status = "yes" if shipped.is_file() and chosen_zip.is_file() and filecmp.cmp(chosen_zip, shipped, False) else "no"
+        status = "yes" if is_shipped(RunDir(folder), chosen, shipped) else "no"
         rows.append(
             f"| {label} | {record['pick_episodes']} | {chosen['file']} ({chosen['timesteps']:,} steps) | "
             f"{chosen['success']:.1%} / {chosen['steps']:.2f} | {chosen.get('kept_fraction', '-')} | {before} | {status} |"
@@ -303,7 +323,7 @@ def start_lines() -> list[str]:
 
 def table1_lines(write_plot: bool) -> list[str]:
     folders = cell_folders(
-        WIP,
+        CHAIN_TABLE1,
         (TARGET40, "kept held at 0.4"),
         (GATE_CLIP_TABLE1, "f clipped on its own, stopped by its rule"),
         (PLAIN_MULTIPLIER_TABLE1, "kept held at 0.5 by a plain multiplier"),
@@ -321,7 +341,7 @@ def table1_lines(write_plot: bool) -> list[str]:
         "first MACD-RL cell, which "
         "held the kept fraction at 0.4 before that choice, is labelled superseded), one thread per cell, each beside "
         "one other training run (the other cell, a probe or another sweep). 50 validation episodes every 100k "
-        "steps; the records are the committed `models/wip/table1_current/<cell>/evaluations.jsonl`. "
+        f"steps; the records are the committed `{CHAIN_TABLE1.relative_to(ROOT)}/<cell>/evaluations.jsonl`. "
         "Curves: `studies/records/table1_current.png`. A cell that has ended has a model chosen by the checkpoint "
         "rule (second table); a pair of one team size is shipped when validation prefers it to the first design's. "
         "Validation steps against env-steps, one panel per team size, beside the paper's row and the scripted "
@@ -436,7 +456,7 @@ def main() -> None:
         score_references()
     write_plot = not args.check and not args.no_write
     publish("table1_current", table1_lines(write_plot), write=not args.no_write, check=args.check)
-    table2 = WIP_TABLE2 if WIP_TABLE2.is_dir() else RECORDS_TABLE2  # the records alone, once the chains ended
+    table2 = chain_folder(WIP_TABLE2, RECORDS_TABLE2)
     if table2.is_dir():
         publish("table2_current", table2_lines(table2, write_plot), write=not args.no_write, check=args.check)
 

@@ -7,7 +7,7 @@ The Table I issue asks, of a missed target, what the next 10x of compute would g
 compute. The full-information controller (``benchmarks/paper/oracle.py``: the team assigned optimally with every
 position known, each agent driven straight to its landmark; its steps F on the validation seeds,
 ``studies/records/table1_current_references.json``) is taken as the floor, and each ended cell's validation curve
-(50 episodes every 100k steps, ``models/wip/table1_current``) is read as a gap above F that shrinks as a power law
+(50 episodes every 100k steps, ``benchmarks/paper/table1/current``) is read as a gap above F that shrinks as a power law
 of the budget:
 steps = F + A * t^-b. A least-squares line of log(steps - F) against log2(t) over each of the budget T's last two
 doublings, (T/4, T/2] and (T/2, T], gives b per doubling (the gap shrinks by 2^-b per doubling) with its standard
@@ -35,7 +35,7 @@ from scipy.stats import linregress
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT / "studies"))
-from chain_progress import METHOD_COLORS, PAPER, REFERENCES, WIP, cell_method, team_size  # noqa: E402
+from chain_progress import CHAIN_TABLE1, METHOD_COLORS, PAPER, REFERENCES, cell_method, team_size  # noqa: E402
 from results_md import benchmark_parser, publish, saved_figure  # noqa: E402
 
 from sb3_macd.runs import read_jsonl  # noqa: E402
@@ -84,7 +84,7 @@ def project(start: float, floor: float, fit: dict, factor: float) -> dict:
 def cells() -> dict[str, dict]:
     """The ended cells at N >= 15: their validation curves and the checkpoint rule's choice."""
     found = {}
-    for folder in sorted(WIP.glob("nav*")):
+    for folder in sorted(CHAIN_TABLE1.glob("nav*")):
         done = folder / "sweep_cell.json"
         if team_size(folder.name) < 15 or not done.is_file():
             continue
@@ -134,7 +134,7 @@ def lines(found: dict[str, dict], cross: dict) -> list[str]:
     out = [
         "## What more compute would give at N >= 15, and what it would not (`studies/compute_trend.py`)",
         "",
-        "Each ended Table I cell of the current design with N >= 15 (`models/wip/table1_current`), read as a gap "
+        f"Each ended Table I cell of the current design with N >= 15 (`{CHAIN_TABLE1.relative_to(ROOT)}`), read as a gap "
         "above F, the steps of the full-information controller (`benchmarks/paper/oracle.py`: the team assigned "
         "optimally with every position known, each agent driven straight to its landmark; 100 validation episodes, "
         "`studies/records/table1_current_references.json`; taken as the floor), a gap that shrinks as a power law "

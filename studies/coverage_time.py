@@ -8,9 +8,7 @@ Every controller plays the same validation episodes (seeds 500,000 + k; this rep
   then straight to the landmark);
 - the decentralised scripted controller with no communication (``studies/slot_controller.py``), seeing every
   entity in range, and seeing 4 slots per kind as the first design did;
-- the shipped models of that team size (``models/navigation_n<N>_<method>.zip``, labelled with their design);
-- the current design's Table I chain: each ended cell's model chosen by the checkpoint rule that is not shipped
-  (``models/wip/table1_current/nav<N>_<method>_s0/chosen_model.zip``).
+- the shipped models of that team size (``models/navigation_n<N>_<method>.zip``, labelled with their design).
 
 Per episode and step, how many landmarks are covered (matched distance below 0.1, the success test); an episode
 ends when all are. ``--score`` writes ``studies/records/coverage_time/n<N>.json``: per controller the per-episode
@@ -21,7 +19,6 @@ come from that record alone.
 
 from __future__ import annotations
 
-import filecmp
 import json
 import pathlib
 import sys
@@ -39,7 +36,6 @@ from sb3_macd.sweeps.tables import LABELS  # noqa: E402
 
 RECORDS = ROOT / "studies" / "records" / "coverage_time"
 FIGURE = ROOT / "studies" / "records" / "coverage_time.png"
-CHAIN = ROOT / "models" / "wip" / "table1_current"
 METHODS = ("macd", "transfer", "none")
 
 
@@ -166,10 +162,6 @@ def score(team: int, episodes: int) -> None:
         print(name, flush=True)
     shipped = [ROOT / "models" / f"navigation_n{team}_{m}.zip" for m in METHODS]
     models = [(f"shipped, {model_design(p)} design, {LABELS[m]}", p) for m, p in zip(METHODS, shipped) if p.is_file()]
-    for m in METHODS:  # the chain's cells not shipped (yet)
-        path = CHAIN / f"nav{team}_{m}_s0" / "chosen_model.zip"
-        if path.is_file() and not any(p.is_file() and filecmp.cmp(path, p, shallow=False) for p in shipped):
-            models.append((f"current design (chain, not shipped), {LABELS[m]}", path))
     for name, path in models:
         model, env_name, env_kwargs = load_saved_model(path)
         trace = CoverageTrace()

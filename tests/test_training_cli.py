@@ -284,6 +284,7 @@ def test_refresh_chains_keeps_the_chains_it_finds_then_writes_then_checks_every_
 
     assert refresh_chains.commands(tmp_path) == []  # no chain on this machine: nothing to keep
     (tmp_path / "runs" / "sweeps" / "table1_current").mkdir(parents=True)
+    (tmp_path / "models" / "wip" / "table1_current").mkdir(parents=True)  # under way: kept in models/wip
     steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
     assert steps[0] == ["tools/keep_wip.py", "runs/sweeps/table1_current", "models/wip/table1_current"]
     assert steps[1] == ["studies/filter_drift.py", "--record", "runs/sweeps/table1_current"]  # only what it has
@@ -303,6 +304,14 @@ def test_refresh_chains_keeps_the_chains_it_finds_then_writes_then_checks_every_
     steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
     assert ["tools/keep_wip.py", "runs/sweeps/table2_current", records, "--records-only"] in steps
     assert not any("models/wip/table2_current" in s for s in steps)
+    # a chain whose records only STUDIES table: kept for good, with no section script of its own
+    (tmp_path / "models" / "wip" / "table1_current").rmdir()
+    steps = [command[1:] for command in refresh_chains.commands(tmp_path)]
+    table1_records, table1_script = refresh_chains.RECORDS["table1_current"]
+    assert table1_script is None and [s for s in steps if "--records-only" in s and "tools/keep_wip.py" in s] == [
+        ["tools/keep_wip.py", "runs/sweeps/table1_current", table1_records, "--records-only"],
+        ["tools/keep_wip.py", "runs/sweeps/table2_current", records, "--records-only"],
+    ]
     # what it checks is what CI checks
     ci = (CONFIG_DIR.parents[1] / ".ci" / "run").read_text()
     assert all(f"python {' '.join(s[:-1])} --check" in ci for s in steps if s[-1] == "--check")

@@ -11,9 +11,10 @@ command (models/wip/README.md).
 
 ``--records-only`` keeps an ended sweep's records for good, without any model or checkpoint (config, run and
 training records, evaluations, ``sweep_cell.json`` and ``sweep_eval.json``): what ``benchmarks/paper/table2.py``
-tables once the chains have ended and their models were shipped.
+and ``studies/chain_progress.py`` table once the chains have ended and their models were shipped.
 
     python tools/keep_wip.py runs/sweeps/table2_current benchmarks/paper/table2/current --records-only
+    python tools/keep_wip.py runs/sweeps/table1_current benchmarks/paper/table1/current --records-only
 """
 
 from __future__ import annotations

@@ -28,8 +28,12 @@ from sb3_macd.cli import OneLineErrorParser  # noqa: E402
 CHAINS = ("table1_current", "table2_current")
 #: the studies whose records or sections read the chains' run folders or models/wip
 STUDIES = ("studies/chain_progress.py", "studies/compute_trend.py")
-#: where a chain's records stay for good once it ended, and the script whose section tables them from there
-RECORDS = {"table2_current": ("benchmarks/paper/table2/current", "benchmarks/paper/table2.py")}
+#: where a chain's records stay for good once it ended, and the script whose section tables them from there (None:
+#: only STUDIES read them)
+RECORDS = {
+    "table1_current": ("benchmarks/paper/table1/current", None),
+    "table2_current": ("benchmarks/paper/table2/current", "benchmarks/paper/table2.py"),
+}
 
 
 def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
@@ -44,7 +48,8 @@ def commands(root: pathlib.Path = ROOT) -> list[list[str]]:
         wip = f"models/wip/{name}"
         if name in RECORDS:
             records, script = RECORDS[name]
-            sections.append([script, "--records-only"])
+            if script is not None:
+                sections.append([script, "--records-only"])
             if not (root / wip).is_dir():  # ended: its records alone, for good
                 keep.append([python, "tools/keep_wip.py", sweep, records, "--records-only"])
                 continue

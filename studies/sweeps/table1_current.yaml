@@ -16,7 +16,8 @@
 #   python train.py --sweep studies/sweeps/table1_current.yaml --workers 2      # resume: the same command
 #   python evaluate.py --sweep runs/sweeps/table1_current
 # A cell cut by the end of a machine continues from its newest checkpoint; checkpoints that must outlive the
-# machine are committed to models/wip/table1_current/ (models/wip/README.md).
+# machine were committed to models/wip/table1_current/ while it ran; it has ended, every cell shipped, and the
+# cells' records are kept in benchmarks/paper/table1/current/ (models/wip/README.md).
 name: table1_current
 methods: [macd, transfer]
 seeds: [0]
