@@ -13,7 +13,16 @@ import yaml
 from sb3_macd import MACDPPO, joint_agents_v0, make_vec_env, parallel_env
 from sb3_macd.cli import evaluate_main, train_main
 from sb3_macd.evaluation import EVAL_SEED, EpisodeResults, results_table, run_episodes, welch_mark
-from sb3_macd.training import CONFIG_DIR, METHODS, StopOnRequest, TrainConfig, build_model, load_config, load_scenario_config
+from sb3_macd.training import (
+    CONFIG_DIR,
+    METHODS,
+    StopOnRequest,
+    TrainConfig,
+    build_model,
+    load_config,
+    load_scenario_config,
+    model_candidates,
+)
 
 
 def train_tiny(config, out, *extra):
@@ -251,25 +260,27 @@ def test_ship_names_the_task_settings_that_are_not_the_scenarios_defaults():
     assert ship._task_note(repo / "models" / "predator_prey_5v2_macd.zip") == ", prey_policy evade"
 
 
-def test_keep_wip_keeps_a_runs_records_and_newest_checkpoint_without_its_logs(tiny_config, tmp_path):
+def test_keep_wip_keeps_a_runs_records_and_the_rules_checkpoints_without_its_logs(tiny_config, tmp_path):
     sys.path.insert(0, str(CONFIG_DIR.parents[1] / "tools"))  # tools/keep_wip.py
     import keep_wip
 
     from sb3_macd.runs import RunDir
 
     run = RunDir(tmp_path / "run")
-    assert train_main(["--config", str(tiny_config), "--out", str(run.path), "--no-progress", "--timesteps", "200"]) == 0
+    assert train_main(["--config", str(tiny_config), "--out", str(run.path), "--no-progress", "--timesteps", "700"]) == 0
     run.sweep_eval_file.write_text("{}")
     run.model_file.unlink()  # a run cut between checkpoints: its newest checkpoint is what continues it
     checkpoints = sorted(run.checkpoints(), key=lambda p: int(p.stem.split("_")[1]))
-    assert len(checkpoints) >= 2 and (run.path / "tb").is_dir()
+    assert len(checkpoints) > 4 and (run.path / "tb").is_dir()
     dest = tmp_path / "wip" / "run"
     (dest / "stale").mkdir(parents=True)
     keep_wip.keep(run, dest)
     assert not (dest / "tb").exists() and not (dest / "stale").exists()
     for name in ("run.json", "config.yaml", "training.json", "evaluations.jsonl", "best_model.zip", "sweep_eval.json"):
         assert (dest / name).read_bytes() == (run.path / name).read_bytes(), name
-    assert [p.name for p in (dest / "checkpoints").iterdir()] == [checkpoints[-1].name]
+    kept = sorted(dest.joinpath("checkpoints").iterdir(), key=lambda p: int(p.stem.split("_")[1]))
+    assert [p.name for p in kept] == [p.name for p in checkpoints[-4:]]  # the rule's candidates, the newest resumes
+    assert model_candidates(dest)[1:] == [dest / "checkpoints" / p.name for p in checkpoints[-4:]]
     # kept for good once the models are shipped: the records, without a model or a checkpoint
     records = tmp_path / "records" / "run"
     keep_wip.keep(run, records, records_only=True)

@@ -1,13 +1,13 @@
-"""Keep a sweep's unfinished work past the machine: its run folders, each with only its newest checkpoint.
+"""Keep a sweep's unfinished work past the machine: its run folders, each with the checkpoints the rule needs.
 
     python tools/keep_wip.py runs/sweeps/table1_current models/wip/table1_current
 
 Copies every run folder of the sweep (config, run and training records, evaluations, best and chosen models, a
 finished cell's ``sweep_cell.json`` and its evaluation-seed episodes ``sweep_eval.json`` once ``evaluate.py --sweep``
-ran, and the newest checkpoint, which carries the model, optimizer, reward
-normaliser and run state), without TensorBoard logs or older checkpoints, and replaces what the destination held
-for those folders. A later session continues with ``cp -r <dest>/* runs/sweeps/<name>/`` and the sweep's own
-command (models/wip/README.md).
+ran, and the last four checkpoints: the checkpoint rule's candidates, ``sb3_macd.training.rule_checkpoints``,
+the newest of which carries the model, optimizer, reward normaliser and run state a resume continues from), without
+TensorBoard logs or older checkpoints, and replaces what the destination held for those folders. A later session
+continues with ``cp -r <dest>/* runs/sweeps/<name>/`` and the sweep's own command (models/wip/README.md).
 
 ``--records-only`` keeps an ended sweep's records for good, without any model or checkpoint (config, run and
 training records, evaluations, ``sweep_cell.json`` and ``sweep_eval.json``): what ``benchmarks/paper/table2.py``
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from sb3_macd.cli import OneLineErrorParser  # noqa: E402
 from sb3_macd.runs import RunDir  # noqa: E402
-from sb3_macd.sweeps import newest_checkpoint  # noqa: E402
+from sb3_macd.training import rule_checkpoints  # noqa: E402
 
 
 def keep(run: RunDir, dest: pathlib.Path, records_only: bool = False) -> list[str]:
@@ -47,11 +47,12 @@ def keep(run: RunDir, dest: pathlib.Path, records_only: bool = False) -> list[st
             copied.append(path.name)
     if records_only:
         return copied
-    newest = newest_checkpoint(run.path)
-    if newest is not None and newest.parent == run.checkpoints_dir:
+    checkpoints = rule_checkpoints(run.path)  # a run resumed elsewhere still chooses among all its candidates
+    if checkpoints:
         (dest / run.checkpoints_dir.name).mkdir()
-        shutil.copy2(newest, dest / run.checkpoints_dir.name / newest.name)
-        copied.append(f"{run.checkpoints_dir.name}/{newest.name}")
+    for path in checkpoints:
+        shutil.copy2(path, dest / run.checkpoints_dir.name / path.name)
+        copied.append(f"{run.checkpoints_dir.name}/{path.name}")
     return copied
 
 

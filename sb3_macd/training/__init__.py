@@ -49,6 +49,7 @@ from sb3_macd.training.models import (
     model_candidates,
     recorded_choice,
     resume_model,
+    rule_checkpoints,
     rule_key,
     saved_scenario,
     warm_start,
@@ -62,5 +63,5 @@ __all__ = [
     "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
     "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",
     "load_vec_normalize", "model_candidates", "parse_schedule", "prepare_run", "recorded_choice", "resume_model",
-    "rule_key", "run_stage", "saved_scenario", "stage_callbacks", "train", "training_env", "warm_start",
+    "rule_checkpoints", "rule_key", "run_stage", "saved_scenario", "stage_callbacks", "train", "training_env", "warm_start",
 ]  # fmt: skip

@@ -216,11 +216,19 @@ def load_scenario_config(path: str | os.PathLike) -> dict[str, Any] | None:
     return scenario if isinstance(scenario, dict) else None
 
 
+#: how many of a run's newest periodic checkpoints the checkpoint rule chooses among
+RULE_CHECKPOINTS = 4
+
+
+def rule_checkpoints(run_dir: pathlib.Path) -> list[pathlib.Path]:
+    """The periodic checkpoints the checkpoint rule chooses among: the last ``RULE_CHECKPOINTS``, oldest first."""
+    return sorted(RunDir(run_dir).checkpoints(), key=lambda p: read_run_state(p)["timesteps"])[-RULE_CHECKPOINTS:]
+
+
 def model_candidates(run_dir: pathlib.Path) -> list[pathlib.Path]:
     """What the checkpoint rule chooses among: ``best_model.zip``, the last four checkpoints, ``model.zip``."""
     run = RunDir(run_dir)
-    checkpoints = sorted(run.checkpoints(), key=lambda p: read_run_state(p)["timesteps"])
-    found = [run.best_model_file, *checkpoints[-4:], run.model_file]
+    found = [run.best_model_file, *rule_checkpoints(run.path), run.model_file]
     return [p for p in found if p.is_file()]
 
 
