@@ -29,6 +29,7 @@ import numpy as np
 import torch as th
 from scipy import stats
 
+from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.policies import MACDPolicy
 from sb3_macd.seeds import EVAL_SEED
@@ -52,6 +53,8 @@ class EpisodeResults:
     messages: np.ndarray | None = None
     candidates: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    #: the team the episodes ran with, as the scenario labels it (``"6"``, ``"5v2"``), when known
+    team: str | None = None
 
     def __post_init__(self) -> None:
         for name in VOLUME:
@@ -164,7 +167,7 @@ def _run_episodes(
             columns["candidates"].append(candidates_total[b] / (n_agents * info["steps"]))
     arrays = {key: np.array(values, dtype=bool if key == "success" else float) for key, values in columns.items()}
     arrays["steps"] = np.array(columns["steps"])
-    return EpisodeResults(name, **arrays)
+    return EpisodeResults(name, **arrays, team=scenario_class(env_name).team_label(env_kwargs))
 
 
 def policy_pass(model: Any, obs: dict[str, np.ndarray], deterministic: bool) -> tuple[np.ndarray, Any]:
@@ -221,7 +224,8 @@ def _number(value: float) -> float | None:
 
 def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None = None, fmt: str = "markdown") -> str:
     """The paper's table: one row per model, mean and std of success (%), steps and reward, t-test marks."""
-    header = ["model", "episodes"]
+    teams = any(result.team is not None for result in results)
+    header = ["model", *(["team"] if teams else []), "episodes"]
     for metric in METRICS:
         header += [f"{metric} mean", f"{metric} std"]
     header += ["messages", "candidates", "kept fraction"]
@@ -230,7 +234,7 @@ def results_table(results: list[EpisodeResults], baseline: EpisodeResults | None
     rows = []
     for result in results:
         s = result.summary()
-        row: list[Any] = [result.name, int(s["episodes"])]
+        row: list[Any] = [result.name, *([result.team] if teams else []), int(s["episodes"])]
         for metric in METRICS:
             row += [round(s[f"{metric}_mean"], 3), round(s[f"{metric}_std"], 3)]
         row += [_number(s["messages_mean"]), _number(s["candidates_mean"]), _number(s["kept_fraction"])]

@@ -27,15 +27,26 @@ from sb3_macd.envs import SCENARIOS
 from sb3_macd.envs.vec import joint_spaces, make_vec_env
 from sb3_macd.policies import MACDPolicy
 
+#: a model zip whose members unpack to more than this is refused before anything is read (a zip bomb)
+MAX_UNPACKED_BYTES = 1 << 30
+#: what reading a file that is not a model zip, or a damaged one, can raise
+READ_ERRORS = (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError, NotImplementedError)
+
 
 def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
     if isinstance(path, io.BufferedIOBase):
         path.seek(0)
-        return zipfile.ZipFile(path)
-    path = pathlib.Path(path)
-    if path.suffix != ".zip" and not path.is_file() and path.with_suffix(".zip").is_file():
-        path = path.with_suffix(".zip")  # SB3 accepts the name without .zip
-    return zipfile.ZipFile(path)
+        archive = zipfile.ZipFile(path)
+    else:
+        path = pathlib.Path(path)
+        if path.suffix != ".zip" and not path.is_file() and path.with_suffix(".zip").is_file():
+            path = path.with_suffix(".zip")  # SB3 accepts the name without .zip
+        archive = zipfile.ZipFile(path)
+    unpacked = sum(info.file_size for info in archive.infolist())
+    if unpacked > MAX_UNPACKED_BYTES:
+        archive.close()
+        raise ValueError(f"its members unpack to {unpacked:,} bytes, over the {MAX_UNPACKED_BYTES:,} a model may hold")
+    return archive
 
 
 def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
@@ -49,7 +60,7 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
             archive.getinfo("policy.pth")
     except FileNotFoundError:
         raise
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as error:
+    except READ_ERRORS as error:
         raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
     finally:
         if isinstance(path, io.BufferedIOBase):
@@ -81,11 +92,22 @@ def _record_legacy_slots(data: dict[str, Any]) -> None:
 
 
 def read_extra(path: str | os.PathLike, name: str) -> dict[str, Any] | None:
-    """A JSON file carried in the zip beside the model (``sb3_macd.runs.NORMALIZER`` / ``RUN_STATE``), or None."""
-    with _open(path) as archive:
-        if name not in archive.namelist():
-            return None
-        return json.loads(archive.read(name))
+    """A JSON file carried in the zip beside the model (``sb3_macd.runs.NORMALIZER`` / ``RUN_STATE``), or None.
+
+    :raises ValueError: when ``path`` is not a readable zip, or ``name`` in it is not a JSON object
+    """
+    try:
+        with _open(path) as archive:
+            if name not in archive.namelist():
+                return None
+            value = json.loads(archive.read(name))
+    except FileNotFoundError:
+        raise
+    except READ_ERRORS as error:
+        raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: its {name} is not a JSON object")
+    return value
 
 
 def add_extras(zip_bytes: bytes, extras: dict[str, dict[str, Any]]) -> bytes:

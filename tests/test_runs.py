@@ -55,12 +55,42 @@ def test_resume_continues_in_the_checkpoints_own_folder(tmp_path):
     other.mkdir()
     (other / "config.yaml").write_text("sentinel")
     checkpoint = tmp_path / "first" / "checkpoints" / "ckpt_128.zip"
-    result = cli("--resume", str(checkpoint), "--timesteps", "256", "--no-progress", cwd=tmp_path)
+    result = cli("--resume", str(checkpoint), "--timesteps", "256", "--change-config", "--no-progress", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert MACDPPO.load(tmp_path / "first" / "model.zip").num_timesteps >= 256
     assert (other / "config.yaml").read_text() == "sentinel"
     record = json.loads((tmp_path / "first" / "training.json").read_text())
     assert len(record["segments"]) == 2 and record["total_wall_time_min"] >= record["segments"][0]["minutes"]
+
+
+def test_a_flag_that_changes_a_resumed_runs_config_is_refused_or_recorded(tmp_path, capsys):
+    config = write_config(tmp_path)
+    out = tmp_path / "run"
+    assert train_main(["--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    checkpoint = str(out / "checkpoints" / "ckpt_128.zip")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    for flags in (["--n-agents", "4"], ["--seed", "5"], ["--eval-freq", "32"]):
+        with pytest.raises(SystemExit) as stop:
+            train_main(["--resume", checkpoint, "--no-progress", *flags])
+        err = capsys.readouterr().err.strip()
+        assert stop.value.code == 2 and len(err.splitlines()) == 1 and "--change-config" in err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before  # nothing written
+    assert train_main(["--resume", checkpoint, "--no-progress", "--threads", "1"]) == 0  # threads are free
+    assert train_main(["--resume", checkpoint, "--no-progress", "--n-agents", "4", "--change-config"]) == 0
+    segment = json.loads((out / "training.json").read_text())["segments"][-1]
+    assert segment["config_changes"]["env_kwargs.n_agents"] == [3, 4]
+    assert yaml.safe_load((out / "config.yaml").read_text())["env_kwargs"]["n_agents"] == 4
+
+
+def test_stop_steps_ends_a_run_only_once_success_and_steps_both_meet_it(tmp_path):
+    config = write_config(tmp_path, total_timesteps=256, eval_freq=64)
+    out = tmp_path / "run"
+    # steps can never be below 1: the run goes on to its budget although success 0.01 is met at once
+    argv = ["--config", str(config), "--out", str(out), "--no-progress", "--stop-success", "0.01", "--stop-steps", "0.5"]
+    assert train_main(argv) == 0
+    assert json.loads((out / "training.json").read_text()).get("stopped_by") != "stop_success"
+    with pytest.raises(ValueError, match="comes with stop_success"):
+        TrainConfig(stop_steps=20.0)
 
 
 def test_resume_refuses_what_it_cannot_do_exactly(tmp_path, capsys):
@@ -181,7 +211,8 @@ def test_a_stale_temporary_file_is_cleaned_and_never_read(tmp_path):
     out = tmp_path / "run"
     assert train_main(["--config", str(config), "--out", str(out), "--no-progress"]) == 0
     (out / "checkpoints" / "ckpt_192.zip.tmp").write_bytes(b"PK\x03\x04half a zip")  # a kill during a write
-    assert train_main(["--resume", str(out / "checkpoints" / "ckpt_128.zip"), "--timesteps", "192", "--no-progress"]) == 0
+    resume = ["--resume", str(out / "checkpoints" / "ckpt_128.zip"), "--timesteps", "192", "--change-config"]
+    assert train_main([*resume, "--no-progress"]) == 0
     assert not list(out.rglob("*.tmp"))
 
 

@@ -41,6 +41,29 @@ def test_navigation_observation_nearest_visible_first_zero_padded():
     np.testing.assert_array_equal(o2[9:14], 0.0)
 
 
+@pytest.mark.parametrize("n_agents, slots", [(29, 32), (12, 5)])
+def test_every_slot_matches_a_per_agent_reference(n_agents, slots):
+    """The batched gather against a loop over envs and agents: nearest first, features, flags, zero padding."""
+    s = Navigation(n_envs=3, n_agents=n_agents, k_agents=slots, k_landmarks=slots, seed=5)
+    s.reset()
+    s.world.vel[:] = np.random.default_rng(0).normal(size=s.world.vel.shape)
+    s._geometry.clear()
+    obs = s.observe()
+    pos, vel = s.world.pos, s.world.vel
+    for b in range(3):
+        for i in range(n_agents):
+            expected = [vel[b, i], pos[b, i]]
+            for kind, width in ((range(n_agents), 5), (range(n_agents, 2 * n_agents), 3)):
+                seen = [j for j in kind if j != i and np.linalg.norm(pos[b, j] - pos[b, i]) <= 1.0]
+                seen.sort(key=lambda j: np.linalg.norm(pos[b, j] - pos[b, i]))
+                block = np.zeros((slots, width))
+                for slot, j in enumerate(seen[:slots]):
+                    relative_velocity = list(vel[b, j] - vel[b, i]) if width == 5 else []
+                    block[slot] = [*(pos[b, j] - pos[b, i]), *relative_velocity, 1.0]
+                expected.append(block.ravel())
+            np.testing.assert_allclose(obs[b, i], np.concatenate(expected), atol=1e-6)
+
+
 def test_communication_is_symmetric_within_range_no_self():
     s = Navigation(n_agents=3, comm_range=1.5)
     s.reset()

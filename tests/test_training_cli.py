@@ -48,7 +48,8 @@ def test_resume_continues_the_timestep_count(tiny_config, tmp_path):
     assert train_tiny(tiny_config, out) == 0
     checkpoint = sorted((out / "checkpoints").glob("ckpt_*.zip"))[0]
     done = MACDPPO.load(checkpoint).num_timesteps
-    assert train_main(["--resume", str(checkpoint), "--timesteps", "512", "--out", str(out), "--no-progress"]) == 0
+    resume = ["--resume", str(checkpoint), "--timesteps", "512", "--change-config"]
+    assert train_main([*resume, "--out", str(out), "--no-progress"]) == 0
     resumed = MACDPPO.load(out / "model.zip")
     assert done < 512 <= resumed.num_timesteps < 512 + 64 + 1
     # the learning-rate schedule carries on: lin_1e-3 at about 1/512 remaining progress

@@ -20,6 +20,12 @@ class OneLineErrorParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def add_version_flag(parser: argparse.ArgumentParser) -> None:
+    from sb3_macd.version import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s (sb3-macd) {__version__}")
+
+
 def add_team_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-agents", type=int, help="navigation team size N")
     parser.add_argument("--n-predators", type=int, help="predator-prey: number of learned predators")
@@ -53,7 +59,7 @@ def refuse_unused(parser: argparse.ArgumentParser, args: argparse.Namespace, mod
     for action in parser._actions:
         dest, value = action.dest, getattr(args, action.dest, None)
         unset = (None, False, [])
-        if dest == "help" or value == action.default or (value in unset and action.default in unset):
+        if action.default == argparse.SUPPRESS or value == action.default or (value in unset and action.default in unset):
             continue
         flag = action.option_strings[-1] if action.option_strings else dest
         if dest not in honoured:
@@ -64,7 +70,7 @@ def refuse_unused(parser: argparse.ArgumentParser, args: argparse.Namespace, mod
 
 
 def dests(parser: argparse.ArgumentParser) -> set[str]:
-    return {a.dest for a in parser._actions if a.dest != "help"}
+    return {a.dest for a in parser._actions if a.default != argparse.SUPPRESS}
 
 
 def set_threads(threads: int | None) -> None:

@@ -7,11 +7,15 @@ import json
 import pathlib
 from typing import Any
 
+import yaml
+
 from sb3_macd import sweeps
 from sb3_macd.cli.common import (
     EVALUATE_SWEEP_FLAGS,
+    TEAM_FLAGS,
     OneLineErrorParser,
     add_team_flags,
+    add_version_flag,
     dests,
     make_team_size,
     positive_int,
@@ -19,8 +23,10 @@ from sb3_macd.cli.common import (
     set_threads,
     team_overrides,
 )
+from sb3_macd.envs import scenario_class
 from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
+from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.training import load_saved_model, saved_scenario
 from sb3_macd.visualize import (
     FIGURE_SUFFIXES,
@@ -54,6 +60,7 @@ def evaluate_parser() -> argparse.ArgumentParser:
         epilog=EVALUATE_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    add_version_flag(p)
     p.add_argument("models", nargs="*", help="model zips (saved by train.py or MACDPPO.save)")
     p.add_argument("--sweep", metavar="DIR", help="a sweep folder (train.py --sweep): the paper's Tables I and II")
     p.add_argument("--episodes", type=int, default=100)
@@ -91,8 +98,33 @@ def model_label(path: str) -> str:
 
 def load_for_evaluation(path: str, args: argparse.Namespace) -> tuple[Any, str, dict[str, Any]]:
     """Load a model on the scenario it was trained on, with the command line's team sizes."""
-    env_name, _ = saved_scenario(path, args.env)
-    return load_saved_model(path, env=args.env, trusted=args.trust_model, **team_overrides(args, env_name))
+    env_name, saved = saved_scenario(path, args.env)
+    overrides = team_overrides(args, env_name)
+    if not overrides:
+        note = curriculum_note(path, env_name, saved)
+        if note:
+            print(note)
+    return load_saved_model(path, env=args.env, trusted=args.trust_model, **overrides)
+
+
+def curriculum_note(path: str, env_name: str, saved: dict[str, Any]) -> str | None:
+    """A line saying so when ``path`` was saved at a curriculum stage before its run's last team size."""
+    config_file = RunDir(checkpoint_run_dir(path)).config_file
+    try:
+        curriculum = (yaml.safe_load(config_file.read_text()) or {}).get("curriculum") if config_file.is_file() else None
+    except (OSError, yaml.YAMLError):
+        return None
+    if not curriculum:
+        return None
+    cls = scenario_class(env_name)
+    here, last = cls.team_size(saved), int(curriculum[-1])
+    if here == last:
+        return None
+    flag = TEAM_FLAGS[cls.team_key]
+    return (
+        f"note: {path} was saved at the curriculum's team size {here} (its run trains "
+        f"{' -> '.join(map(str, curriculum))}); evaluating at {here}, {flag} {last} for the last stage's"
+    )
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:

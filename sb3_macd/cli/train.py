@@ -16,6 +16,7 @@ from sb3_macd.cli.common import (
     TRAIN_MODES,
     OneLineErrorParser,
     add_team_flags,
+    add_version_flag,
     dests,
     positive_count,
     positive_int,
@@ -34,6 +35,7 @@ def train_parser() -> argparse.ArgumentParser:
         description="Train MACD-RL (or a baseline) with MACDPPO. With no argument: MACD-RL on cooperative "
         "navigation, N=6, from sb3_macd/configs/navigation_macd.yaml.",
     )
+    add_version_flag(p)
     p.add_argument("--env", choices=["navigation", "predator_prey"], help="scenario (default: the config's, or navigation)")
     add_team_flags(p)
     p.add_argument(
@@ -49,10 +51,16 @@ def train_parser() -> argparse.ArgumentParser:
     p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
     p.add_argument("--threads", type=positive_int, help="torch threads (default: min(2, cores))")
     p.add_argument("--overwrite", action="store_true", help="replace a run already in the --out folder")
+    p.add_argument(
+        "--change-config",
+        action="store_true",
+        help="with --resume: let the flags change the run's config (recorded in training.json); refused otherwise",
+    )
     p.add_argument("--eval-freq", type=positive_int, help="evaluate every this many steps (default: the config's)")
     p.add_argument("--eval-episodes", type=positive_int, help="episodes per evaluation during training")
     p.add_argument("--save-freq", type=positive_int, help="write a checkpoint every this many steps (config: checkpoint_freq)")
     p.add_argument("--stop-success", type=float, help="end once evaluation success at the last stage reaches this")
+    p.add_argument("--stop-steps", type=float, help="with --stop-success: and episodes of at most this many steps")
     p.add_argument("--max-minutes", type=float, help="end once this many minutes of wall-clock produced the model")
     p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
     p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
@@ -160,6 +168,7 @@ def resolve_train_config(args: argparse.Namespace) -> TrainConfig:
         ("eval_episodes", "eval_episodes", int),
         ("save_freq", "checkpoint_freq", int),
         ("stop_success", "stop_success", float),
+        ("stop_steps", "stop_steps", float),
         ("max_minutes", "max_minutes", float),
         ("threads", "torch_threads", int),
     ):
@@ -172,7 +181,49 @@ def resolve_train_config(args: argparse.Namespace) -> TrainConfig:
             raise ValueError(
                 f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
             ) from None
-    return config.override(settings, team=team)
+    resolved = config.override(settings, team=team)
+    if args.resume:
+        check_resume_changes(args, resolved)
+    return resolved
+
+
+#: settings a resume may change without --change-config: how the run is computed, not what it learns
+RESUME_FREE = {"torch_threads"}
+
+
+def config_changes(before: TrainConfig, after: TrainConfig) -> dict[str, list[Any]]:
+    """``{setting: [old, new]}`` for every setting ``after`` changes (dotted for mappings), but :data:`RESUME_FREE`."""
+    old, new = before.to_dict(), after.to_dict()
+    changes: dict[str, list[Any]] = {}
+    for key in old:
+        if key in RESUME_FREE or old[key] == new[key]:
+            continue
+        if isinstance(old[key], dict) and isinstance(new[key], dict):
+            for sub in sorted(set(old[key]) | set(new[key])):
+                if old[key].get(sub) != new[key].get(sub):
+                    changes[f"{key}.{sub}"] = [old[key].get(sub), new[key].get(sub)]
+        else:
+            changes[key] = [old[key], new[key]]
+    return changes
+
+
+def check_resume_changes(args: argparse.Namespace, resolved: TrainConfig) -> None:
+    """A resume trains on its folder's ``config.yaml``: a flag that changes it is refused in one line, unless
+    ``--change-config`` asks for it (then ``args.config_changes`` goes into ``training.json``'s segment)."""
+    recorded = RunDir(checkpoint_run_dir(args.resume)).config_file
+    if not recorded.is_file():
+        args.config_changes = {}
+        return
+    changes = config_changes(TrainConfig.from_yaml(recorded), resolved)
+    if changes and not args.change_config:
+        listed = ", ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changes.items())
+        raise ValueError(
+            f"--resume continues the run as {recorded} says; these flags would change it: {listed} "
+            "(pass --change-config to record the change, or start a new run with --init-from)"
+        )
+    args.config_changes = changes
+    if changes:
+        print(f"changing the resumed run's config (recorded in training.json): {changes}")
 
 
 def train_main(argv: list[str] | None = None) -> int:
@@ -223,6 +274,7 @@ def train_main(argv: list[str] | None = None) -> int:
                 verbose=args.verbose,
                 trusted=args.trust_model,
                 overwrite=args.overwrite,
+                config_changes=getattr(args, "config_changes", None) or None,
             )
             print_training_summary(final)
     except TrainingInterrupted as stop:

@@ -79,26 +79,32 @@ def nearest_visible(
     """
     bsz, n, m = dist.shape
     width = 3 if vel is None else 5
-    out = np.zeros((bsz, n, k, width), dtype=np.float32)
-    if k == 0 or m == 0:
-        return out.reshape(bsz, n, k * width)
-    keyed = np.where(visible, dist, np.inf)
     take = min(k, m)
+    if take == 0:
+        return np.zeros((bsz, n, k * width), dtype=np.float32)
+    keyed = np.where(visible, dist, np.inf)
+    # numpy's default sort (vectorised) is several times faster than a stable one here; only the unseen
+    # entities tie (at inf), and their slots are zeros in any order
     if take < m:
         order = np.argpartition(keyed, take - 1, axis=-1)[..., :take]
-        order = np.take_along_axis(order, np.argsort(np.take_along_axis(keyed, order, -1), axis=-1, kind="stable"), -1)
+        order = np.take_along_axis(order, np.argsort(np.take_along_axis(keyed, order, -1), axis=-1), -1)
     else:
-        order = np.argsort(keyed, axis=-1, kind="stable")
-    flag = np.take_along_axis(visible, order, axis=-1)
-    out[:, :, :take, 0] = np.take_along_axis(delta[0], order, axis=-1)
-    out[:, :, :take, 1] = np.take_along_axis(delta[1], order, axis=-1)
+        order = np.argsort(keyed, axis=-1)
+    # Every feature of every entity in one array, zero where unseen, then one gather of whole slots: a gather
+    # per feature and strided writes into the slots cost twice as much at N = 29.
+    features = np.empty((bsz, n, m, width), dtype=np.float32)
+    features[..., 0] = delta[0]
+    features[..., 1] = delta[1]
     if vel is not None:
         for axis in (0, 1):
-            gathered = np.take_along_axis(np.broadcast_to(vel[:, None, :, axis], (bsz, n, m)), order, axis=-1)
-            out[:, :, :take, 2 + axis] = gathered - own_vel[:, :, None, axis]
-    out[:, :, :take, width - 1] = flag
-    out[:, :, :take] *= flag[..., None]
-    return out.reshape(bsz, n, k * width)
+            features[..., 2 + axis] = vel[:, None, :, axis] - own_vel[:, :, None, axis]
+    features[..., width - 1] = 1.0
+    features *= visible[..., None]
+    rows = (np.arange(bsz * n).reshape(bsz, n, 1) * m + order).ravel()
+    slots = features.reshape(-1, width).take(rows, axis=0).reshape(bsz, n, take, width)
+    if take < k:
+        slots = np.concatenate([slots, np.zeros((bsz, n, k - take, width), dtype=np.float32)], axis=2)
+    return slots.reshape(bsz, n, k * width)
 
 
 class Scenario:

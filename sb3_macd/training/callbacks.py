@@ -36,7 +36,8 @@ class ValidationEvaluation(BaseCallback):
 
     Each evaluation is a line of ``evaluations.jsonl`` and ``eval/*`` logger keys; the best one so far (team
     size, then success, then fewer steps) is saved as ``best_model.zip`` with ``best_model.json``.
-    ``stop_at_success`` ends ``learn()`` at the first evaluation that reaches it (``reached_threshold``).
+    ``stop_at_success`` ends ``learn()`` at the first evaluation that reaches it (``reached_threshold``) with, if
+    ``stop_at_steps`` is given, episodes of at most that many steps on average.
 
     :param run_dir: the run folder
     :param env: the scenario's name
@@ -58,12 +59,13 @@ class ValidationEvaluation(BaseCallback):
         run_state: RunState = _no_state,
         minutes: Callable[[], float] | None = None,
         on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+        stop_at_steps: float | None = None,
     ) -> None:
         super().__init__()
         self.run_dir = RunDir(run_dir)
         self.env, self.env_kwargs, self.team_size = env, env_kwargs, int(team_size)
         self.eval_freq, self.episodes = int(eval_freq), int(episodes)
-        self.stop_at_success = stop_at_success
+        self.stop_at_success, self.stop_at_steps = stop_at_success, stop_at_steps
         self.run_state, self.minutes, self.on_evaluation = run_state, minutes, on_evaluation
         path = self.run_dir.best_record_file
         self.best: dict[str, Any] | None = json.loads(path.read_text()) if path.is_file() else None
@@ -108,10 +110,16 @@ class ValidationEvaluation(BaseCallback):
             atomic_write(self.run_dir.best_record_file, json.dumps(self.best, indent=1).encode())
         if self.on_evaluation is not None:
             self.on_evaluation(summary)
-        if self.stop_at_success is not None and summary["success"] >= self.stop_at_success:
+        if self.reached(summary):
             self.reached_threshold = True
             return False
         return True
+
+    def reached(self, summary: dict[str, Any]) -> bool:
+        """Whether ``summary`` meets the stop threshold (success, and steps where one is set)."""
+        if self.stop_at_success is None or summary["success"] < self.stop_at_success:
+            return False
+        return self.stop_at_steps is None or summary["steps"] <= self.stop_at_steps
 
 
 class PeriodicCheckpoint(BaseCallback):
@@ -233,6 +241,7 @@ def stage_callbacks(
     stop: StopRequest,
     stop_at_success: float | None,
     progress: bool,
+    stop_at_steps: float | None = None,
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> StageCallbacks:
     """A stage's callbacks from the run's config (``eval_freq``, ``eval_episodes``, ``checkpoint_freq``,
@@ -244,7 +253,7 @@ def stage_callbacks(
     evaluation = ValidationEvaluation(
         run_dir, config.env, env_kwargs, team_size, config.eval_freq, config.eval_episodes,
         stop_at_success=stop_at_success, run_state=run_state, minutes=segments.productive_minutes,
-        on_evaluation=on_evaluation,
+        on_evaluation=on_evaluation, stop_at_steps=stop_at_steps,
     )  # fmt: skip
     return StageCallbacks(
         evaluation=evaluation,

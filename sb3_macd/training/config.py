@@ -28,7 +28,7 @@ TEAM_SIZE_KEY = {name: cls.team_key for name, cls in SCENARIOS.items()}
 MERGED = ("env_kwargs", "policy_kwargs", "algo_kwargs")
 _WHOLE = ("seed", "n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "torch_threads")
 _REAL = ("curriculum_threshold", "success_bonus", "coverage_bonus", "uncovered_penalty")
-_REAL_OR_NONE = ("stop_success", "max_minutes")
+_REAL_OR_NONE = ("stop_success", "stop_steps", "max_minutes")
 
 
 @dataclass
@@ -59,6 +59,8 @@ class TrainConfig:
     #: end the run early (SB3's StopTrainingOnRewardThreshold, on success) once validation success at the last
     #: stage reaches this, and once this many minutes of wall-clock produced the model (recipe studies)
     stop_success: float | None = None
+    #: with ``stop_success``: end only once the same evaluation's mean episode length is also at most this
+    stop_steps: float | None = None
     max_minutes: float | None = None
     #: train on rewards divided by a running std of the discounted return (SB3's VecNormalize, no obs
     #: normalisation): the value targets stay O(1). Evaluation always reports raw rewards.
@@ -166,16 +168,21 @@ class TrainConfig:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
         if not isinstance(self.normalize_reward, bool):
             raise ValueError(f"normalize_reward must be true or false, got {self.normalize_reward!r}")
-        if self.stop_success is not None and not 0 < self.stop_success <= 1:
-            raise ValueError(f"stop_success must be a success rate in (0, 1], got {self.stop_success}")
-        if self.max_minutes is not None and not self.max_minutes > 0:
-            raise ValueError(f"max_minutes must be > 0, got {self.max_minutes}")
+        self._validate_stops()
         check_training_seed(self.seed, self.n_envs)
         for name in ("coverage_bonus", "uncovered_penalty"):
             if getattr(self, name) and self.env != "navigation":
                 raise ValueError(f"{name} applies to navigation only")
         if self.curriculum is not None:
             self.curriculum = _team_sizes(self.curriculum)
+
+    def _validate_stops(self) -> None:
+        if self.stop_success is not None and not 0 < self.stop_success <= 1:
+            raise ValueError(f"stop_success must be a success rate in (0, 1], got {self.stop_success}")
+        if self.stop_steps is not None and (self.stop_success is None or not self.stop_steps > 0):
+            raise ValueError(f"stop_steps must be > 0 and comes with stop_success, got {self.stop_steps}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes must be > 0, got {self.max_minutes}")
 
     @property
     def scenario(self) -> Any:

@@ -131,7 +131,7 @@ def run_stage(
     callbacks = stage_callbacks(
         run.run_dir, config, kwargs, config.scenario.team_size(kwargs), index, segments, stop,
         stop_at_success=config.stop_success if last_stage else config.curriculum_threshold,
-        progress=progress, on_evaluation=on_evaluation,
+        progress=progress, on_evaluation=on_evaluation, stop_at_steps=config.stop_steps if last_stage else None,
     )  # fmt: skip
     model.learn(remaining, callback=callbacks.as_list(), reset_num_timesteps=False, tb_log_name="run")
     segments.update(model.num_timesteps)
@@ -146,7 +146,8 @@ def run_stage(
         return "max_minutes"
     if callbacks.evaluation.reached_threshold:
         if last_stage:
-            print(f"\nstop_success {config.stop_success} reached at {model.num_timesteps} timesteps")
+            steps = f" with at most {config.stop_steps} steps" if config.stop_steps is not None else ""
+            print(f"\nstop_success {config.stop_success}{steps} reached at {model.num_timesteps} timesteps")
         return "threshold"
     if not last_stage:
         print(f"team size {run.sizes[index]} did not reach success {config.curriculum_threshold}; curriculum stops here")
@@ -165,6 +166,7 @@ def train(
     trusted: bool = False,
     overwrite: bool = False,
     on_evaluation: Any = None,
+    config_changes: dict[str, Any] | None = None,
 ) -> pathlib.Path:
     """Train as ``config`` says (a :class:`TrainConfig`, or a mapping of its settings) into ``run_dir``; return
     the path of the final model.
@@ -183,6 +185,7 @@ def train(
     :param trusted: load ``resume`` / ``init_from`` with SB3's unpickling (files you trust only)
     :param overwrite: replace a run already in ``run_dir`` (otherwise that is a ``ValueError``)
     :param on_evaluation: called with each evaluation's summary (timesteps, success, steps, reward, team_size)
+    :param config_changes: ``{setting: [old, new]}`` a resume makes to the run's config, recorded with its segment
     """
     run_dir = pathlib.Path(run_dir)
     run = prepare_run(config, run_dir, resume, init_from, device, verbose, trusted, overwrite)
@@ -194,6 +197,9 @@ def train(
         if resume is not None:
             runs.truncate_evaluations(run_dir, model.num_timesteps)
         segments = runs.Segments(run_dir, model.num_timesteps, base_minutes=float(run.run_state.get("wall_time_min", 0.0)))
+        if config_changes:
+            segments.segment["config_changes"] = config_changes
+            segments.update(model.num_timesteps)
         stop = runs.StopRequest()
         stopped_by = None
         with stop.installed():
