@@ -86,8 +86,8 @@ def train_command(threshold: str, recipe: str, method: str, seed: int, max_minut
         return common + ["--resume", str(checkpoints[-1])]
     cmd = common + ["--config", str(config_path(threshold, recipe, method)), "--seed", str(seed), "--overwrite"]
     cmd += ["--max-minutes", str(max_minutes)]
-    if threshold == "t6":
-        return cmd + ["--n-agents", "6", "--stop-success", "0.95"]
+    if threshold == "t6":  # the configs are N=6 with their curriculum (--n-agents would replace the curriculum)
+        return cmd + ["--stop-success", "0.95"]
     goal = controller_threshold()
     cmd += ["--n-agents", "15", "--stop-success", str(goal["success"] / 100), "--stop-steps", str(goal["steps"])]
     return cmd + ["--init-from", str(ROOT / "models" / f"navigation_n6_{method}.zip")]

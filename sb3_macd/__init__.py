@@ -1,24 +1,26 @@
 """sb3-macd: MACD-RL (cognition difference + soft communication networks) for Stable-Baselines3."""
 
-from sb3_macd.envs.parallel import parallel_env
-from sb3_macd.envs.registration import register_envs
-from sb3_macd.envs.vec import make_vec_env
+from sb3_macd.registration import register_envs
 from sb3_macd.version import __version__
-from sb3_macd.wrappers import joint_agents_v0
 
 register_envs()
 
 __all__ = ["MACDPPO", "MACDPolicy", "__version__", "joint_agents_v0", "make_vec_env", "parallel_env"]
 
+#: public name -> the module that defines it: loaded on first use, so that ``import sb3_macd`` (and the command
+#: lines' ``--help``) need neither torch nor SB3
+_LAZY = {
+    "MACDPPO": "sb3_macd.ppo",
+    "MACDPolicy": "sb3_macd.policies",
+    "joint_agents_v0": "sb3_macd.wrappers",
+    "make_vec_env": "sb3_macd.envs.vec",
+    "parallel_env": "sb3_macd.envs.parallel",
+}
+
 
 def __getattr__(name: str):
-    # torch-heavy parts load on first use, so the environments import in a blink.
-    if name == "MACDPPO":
-        from sb3_macd.ppo import MACDPPO
+    if name in _LAZY:
+        import importlib
 
-        return MACDPPO
-    if name == "MACDPolicy":
-        from sb3_macd.policies import MACDPolicy
-
-        return MACDPolicy
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'sb3_macd' has no attribute {name!r}")

@@ -32,7 +32,7 @@ from scipy import stats
 from sb3_macd.envs import scenario_class
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.policies import MACDPolicy
-from sb3_macd.seeds import EVAL_SEED
+from sb3_macd.seeds import EDGE_RULES, EVAL_SEED
 
 METRICS = ("success", "steps", "reward")
 #: Communication volume per agent per step; NaN for a model whose edges cannot be read (not a MACDPolicy).
@@ -87,10 +87,6 @@ class EpisodeResults:
         """The per-episode results back from :meth:`to_json` (one entry of ``evaluate.py --format json``)."""
         arrays = {m: np.array(v, dtype=bool if m == "success" else float) for m, v in record["episodes"].items()}
         return cls(name or record["name"], **arrays)
-
-
-#: what a MACD-RL model acting deterministically does with its edges (``run_episodes(edges=...)``)
-EDGE_RULES = ("argmax", "sample")
 
 
 def run_episodes(

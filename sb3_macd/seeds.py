@@ -10,6 +10,8 @@ from __future__ import annotations
 
 VALIDATION_SEED = 500_000
 EVAL_SEED = 1_000_000
+#: what a MACD-RL model acting deterministically does with its edges there (``run_episodes(edges=...)``)
+EDGE_RULES = ("argmax", "sample")
 
 
 def check_training_seed(seed: int, n_envs: int) -> None:

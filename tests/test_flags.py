@@ -32,7 +32,7 @@ def given(action: argparse.Action):
 def walk(parser, base: list[str], mode: str, honoured: set[str]):
     """Each action alone on top of ``base``: refused iff ``mode`` does not honour it."""
     for action in parser._actions:
-        if action.dest in ("help", "sweep", "tune"):
+        if action.dest in ("help", "version", "sweep", "tune"):  # help and version exit while parsing
             continue
         args = parser.parse_args(base)
         setattr(args, action.dest, given(action))
@@ -49,7 +49,7 @@ def walk(parser, base: list[str], mode: str, honoured: set[str]):
 
 def test_train_flags_in_every_mode():
     parser = train_parser()
-    everything = {a.dest for a in parser._actions} - {"help"}
+    everything = {a.dest for a in parser._actions} - {"help", "version"}
     seen = set(walk(parser, [], "single", everything - GRID_FLAGS))
     for mode, honoured in TRAIN_MODES.items():
         seen |= set(walk(parser, [mode, "spec.yaml"], mode, honoured))
@@ -58,7 +58,7 @@ def test_train_flags_in_every_mode():
 
 def test_evaluate_flags_in_both_modes():
     parser = evaluate_parser()
-    everything = {a.dest for a in parser._actions} - {"help"}
+    everything = {a.dest for a in parser._actions} - {"help", "version"}
     walk_models = set(walk(parser, ["m.zip"], "models", everything - {"sweep"}))
     walk_sweep = set(walk(parser, ["--sweep", "runs/x"], "--sweep", EVALUATE_SWEEP_FLAGS))
     assert walk_models == walk_sweep == everything - {"sweep"}

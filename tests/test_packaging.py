@@ -28,6 +28,27 @@ def test_console_scripts_are_the_cli():
     assert scripts == {"sb3-macd-train": "sb3_macd.cli:train_main", "sb3-macd-evaluate": "sb3_macd.cli:evaluate_main"}
 
 
+@pytest.mark.parametrize("script", ["train.py", "evaluate.py"])
+def test_help_and_version_answer_without_loading_torch(script):
+    """The command lines parse before the library loads: ``--help`` and ``--version`` never import torch or SB3."""
+    import subprocess
+
+    probe = (
+        "import runpy, sys\n"
+        f"sys.argv = [{script!r}, sys.argv[1]]\n"
+        "try:\n"
+        f"    runpy.run_path({str(ROOT.parent / script)!r}, run_name='__main__')\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted(m for m in ('torch', 'stable_baselines3', 'scipy') if m in sys.modules))\n"
+    )
+    for flag in ("--help", "--version"):
+        out = subprocess.run([sys.executable, "-c", probe, flag], capture_output=True, text=True, check=True).stdout
+        assert out.strip().splitlines()[-1] == "[]", out
+    version = subprocess.run([sys.executable, str(ROOT.parent / script), "--version"], capture_output=True, text=True)
+    assert version.stdout.strip() == f"{script} (sb3-macd) {sb3_macd.__version__}"
+
+
 def test_heavy_parts_are_extras_not_core():
     core = SETUP["options"]["install_requires"]
     extras = SETUP["options.extras_require"]

@@ -6,10 +6,6 @@ import argparse
 import os
 from typing import Any
 
-import torch as th
-
-from sb3_macd.envs import scenario_class
-
 TEAM_FLAGS = {"n_agents": "--n-agents", "n_predators": "--n-predators", "n_preys": "--n-preys"}
 
 
@@ -74,6 +70,8 @@ def dests(parser: argparse.ArgumentParser) -> set[str]:
 
 
 def set_threads(threads: int | None) -> None:
+    import torch as th
+
     th.set_num_threads(threads or min(2, os.cpu_count() or 1))
 
 
@@ -99,4 +97,6 @@ def positive_count(text: str) -> int:
 
 
 def make_team_size(env_name: str, env_kwargs: dict[str, Any]) -> int:
+    from sb3_macd.envs import scenario_class
+
     return scenario_class(env_name).team_size(env_kwargs)

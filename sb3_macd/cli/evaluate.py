@@ -13,18 +13,14 @@ from sb3_macd import sweeps
 from sb3_macd.cli.common import (
     EVALUATE_SWEEP_FLAGS,
     TEAM_FLAGS,
-    OneLineErrorParser,
-    add_team_flags,
-    add_version_flag,
     dests,
     make_team_size,
-    positive_int,
     refuse_unused,
     set_threads,
     team_overrides,
 )
 from sb3_macd.envs import scenario_class
-from sb3_macd.evaluation import EDGE_RULES, EVAL_SEED, results_table, run_episodes
+from sb3_macd.evaluation import results_table, run_episodes
 from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.training import load_saved_model, saved_scenario
@@ -37,58 +33,6 @@ from sb3_macd.visualize import (
     read_evaluations,
     record_episode,
 )
-
-EVALUATE_HELP = """\
-Columns (per model, over --episodes episodes on seeds that training never uses, acting deterministically):
-  success  percentage of episodes that succeeded: navigation, every agent within 0.1 of its optimally
-           matched landmark; predator-prey, every prey captured
-  steps    episode length: steps until success, or the time limit
-  reward   the team's mean per-agent reward per step, averaged over the episode's steps
-  messages     kept neighbours per agent per step (self excluded), mean over episodes: how much the
-               agents communicate (MACD-RL keeps a subset of the candidates, TRANSFER keeps them all)
-  candidates   agents within communication range per agent per step (self excluded), mean over episodes
-  kept fraction  all messages over all candidates
-  mean/std over episodes; t-test: Welch's two-tailed t-test at 5% of each model against --baseline,
-  '+' significantly better, '=' no significant difference, '-' significantly worse
-  (in the order success/steps/reward).
-"""
-
-
-def evaluate_parser() -> argparse.ArgumentParser:
-    p = OneLineErrorParser(
-        description="Evaluate MACD-RL models: the success / steps / reward table of the paper.",
-        epilog=EVALUATE_HELP,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    add_version_flag(p)
-    p.add_argument("models", nargs="*", help="model zips (saved by train.py or MACDPPO.save)")
-    p.add_argument("--sweep", metavar="DIR", help="a sweep folder (train.py --sweep): the paper's Tables I and II")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--baseline", help="model zip to compare against with the t-test (may be one of the models)")
-    p.add_argument(
-        "--env", choices=["navigation", "predator_prey"], help="scenario (default: the one the model was trained on)"
-    )
-    add_team_flags(p)
-    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"episode k runs on seed SEED + k (default {EVAL_SEED})")
-    p.add_argument("--stochastic", action="store_true", help="sample actions and edges instead of acting deterministically")
-    p.add_argument(
-        "--edges",
-        choices=EDGE_RULES,
-        default="argmax",
-        help="MACD-RL acting deterministically: keep the argmax edges (default, the tables' rule) or sample them",
-    )
-    p.add_argument("--format", choices=["markdown", "csv", "json"], default="markdown")
-    p.add_argument("--out", help="also write the table (or, with --format json, the per-episode results) to this file")
-    p.add_argument(
-        "--render", metavar="FILE.gif|FILE.mp4", help="record one episode of the first model: kept edges bold, dropped dashed"
-    )
-    p.add_argument("--show-comm-range", action="store_true", help="--render: draw each agent's communication range")
-    p.add_argument("--attention", metavar="FILE.png", help="plot one agent's attention over its neighbours (paper Fig. 5)")
-    p.add_argument("--agent", type=int, default=0, help="agent whose attention --attention plots")
-    p.add_argument("--plot", metavar="FILE.png", help="learning curves of the models' runs (their evaluations.jsonl)")
-    p.add_argument("--threads", type=positive_int)
-    p.add_argument("--trust-model", action="store_true", help="load with SB3's unpickling (see README, Security)")
-    return p
 
 
 def model_label(path: str) -> str:
@@ -127,9 +71,8 @@ def curriculum_note(path: str, env_name: str, saved: dict[str, Any]) -> str | No
     )
 
 
-def evaluate_main(argv: list[str] | None = None) -> int:
-    parser = evaluate_parser()
-    args = parser.parse_args(argv)
+def run_evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``evaluate.py`` once its command line is parsed (:func:`sb3_macd.cli.evaluate_main`)."""
     set_threads(args.threads)
     try:
         check_outputs(args)

@@ -14,76 +14,16 @@ from sb3_macd.cli.common import (
     GRID_FLAGS,
     TEAM_FLAGS,
     TRAIN_MODES,
-    OneLineErrorParser,
-    add_team_flags,
-    add_version_flag,
     dests,
-    positive_count,
-    positive_int,
     refuse_unused,
     team_overrides,
 )
+from sb3_macd.cli.parsers import train_parser
 from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
 from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.seeds import check_training_seed
 from sb3_macd.training import TrainConfig, TrainingInterrupted, load_config, train
-
-
-def train_parser() -> argparse.ArgumentParser:
-    p = OneLineErrorParser(
-        description="Train MACD-RL (or a baseline) with MACDPPO. With no argument: MACD-RL on cooperative "
-        "navigation, N=6, from sb3_macd/configs/navigation_macd.yaml.",
-    )
-    add_version_flag(p)
-    p.add_argument("--env", choices=["navigation", "predator_prey"], help="scenario (default: the config's, or navigation)")
-    add_team_flags(p)
-    p.add_argument(
-        "--method", choices=["macd", "transfer", "full", "none"], help="macd = MACD-RL, transfer = TRANSFER baseline"
-    )
-    p.add_argument("--timesteps", type=positive_count, help="total environment steps (team steps)")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--n-envs", type=positive_int, help="teams stepped together")
-    p.add_argument("--config", help="YAML config (default: sb3_macd/configs/<env>_<method>.yaml)")
-    p.add_argument("--out", help="run folder (default: runs/<env>_<team>_<method>_s<seed>)")
-    p.add_argument("--resume", help="checkpoint to continue (timesteps, optimizer, schedules, curriculum stage)")
-    p.add_argument("--init-from", help="model to warm-start from (any team size)")
-    p.add_argument("--curriculum", help="team sizes to train through, e.g. 3,6,10")
-    p.add_argument("--threads", type=positive_int, help="torch threads (default: min(2, cores))")
-    p.add_argument("--overwrite", action="store_true", help="replace a run already in the --out folder")
-    p.add_argument(
-        "--change-config",
-        action="store_true",
-        help="with --resume: let the flags change the run's config (recorded in training.json); refused otherwise",
-    )
-    p.add_argument("--eval-freq", type=positive_int, help="evaluate every this many steps (default: the config's)")
-    p.add_argument("--eval-episodes", type=positive_int, help="episodes per evaluation during training")
-    p.add_argument("--save-freq", type=positive_int, help="write a checkpoint every this many steps (config: checkpoint_freq)")
-    p.add_argument("--stop-success", type=float, help="end once evaluation success at the last stage reaches this")
-    p.add_argument("--stop-steps", type=float, help="with --stop-success: and episodes of at most this many steps")
-    p.add_argument("--max-minutes", type=float, help="end once this many minutes of wall-clock produced the model")
-    p.add_argument("--env-kwargs", nargs="+", metavar="KEY=VALUE", help="scenario arguments, e.g. max_steps=30 arena_size=1.5")
-    p.add_argument("--device", default="cpu", help="torch device (default cpu; 'auto' picks CUDA when present)")
-    p.add_argument("--verbose", type=int, choices=[0, 1, 2], default=0, help="SB3 verbosity (1: the training log table)")
-    p.add_argument("--seeds", type=int, nargs="+", help="train one run per seed, one after the other (overrides --seed)")
-    p.add_argument(
-        "--trust-model", action="store_true", help="load --resume/--init-from with SB3's unpickling (see README, Security)"
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    grid = p.add_argument_group("experiment grids and hyperparameter search on Ray Tune (see README, Sweeps)")
-    grid.add_argument(
-        "--sweep", metavar="SPEC.yaml", help="train every cell of a sweep spec (e.g. sb3_macd/sweeps/paper.yaml)"
-    )
-    grid.add_argument(
-        "--tune", metavar="SPACE.yaml", help="hyperparameter search (Optuna + ASHA), e.g. sb3_macd/sweeps/tune_navigation.yaml"
-    )
-    grid.add_argument("--trials", type=positive_int, help="--tune: number of trials (default 16)")
-    grid.add_argument("--workers", type=positive_int, help="trials at once (default 1; torch threads split between them)")
-    grid.add_argument("--address", metavar="HOST:PORT", help="join a running Ray cluster instead of starting one here")
-    grid.add_argument(
-        "--status", action="store_true", help="--sweep: print where each cell stands (from its run folder) and start nothing"
-    )
-    return p
 
 
 def grid_main(args: argparse.Namespace) -> int:
@@ -226,9 +166,8 @@ def check_resume_changes(args: argparse.Namespace, resolved: TrainConfig) -> Non
         print(f"changing the resumed run's config (recorded in training.json): {changes}")
 
 
-def train_main(argv: list[str] | None = None) -> int:
-    parser = train_parser()
-    args = parser.parse_args(argv)
+def run_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``train.py`` once its command line is parsed (:func:`sb3_macd.cli.train_main`)."""
     if args.sweep or args.tune:
         try:
             return grid_main(args)
