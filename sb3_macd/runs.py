@@ -9,8 +9,8 @@ What a run folder guarantees:
   moment leaves either the previous checkpoint or the new one, whole;
 - a resume continues in the checkpoint's own folder, truncates ``evaluations.jsonl`` to the checkpoint's
   timesteps (no line twice), and ``training.json`` lists every segment's time, the killed ones included;
-- SIGINT and SIGTERM stop at the next environment step and save a checkpoint; further signals while saving are
-  ignored.
+- SIGINT, SIGTERM, SIGHUP and a broken stdout or stderr pipe stop at the next environment step and save a
+  checkpoint; further signals while saving are ignored; the resume command goes to stderr and to ``run.log``.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ from sb3_macd.serialization import (
 
 RUN_FILE = "run.json"
 TRAINING_FILE = "training.json"
+RUN_LOG = "run.log"
 EVALUATIONS_FILE = "evaluations.jsonl"
 CONFIG_FILE = "config.yaml"
 MODEL_FILE = "model.zip"
@@ -61,7 +62,7 @@ NORMALIZER = "sb3_macd/normalizer.json"
 RUN_STATE = "sb3_macd/run_state.json"
 #: what makes a folder a run's (anything else in it is left alone)
 RUN_CONTENT = (RUN_FILE, CONFIG_FILE, MODEL_FILE, BEST_MODEL_FILE, BEST_RECORD_FILE, CHECKPOINTS, EVALUATIONS_FILE,
-               TRAINING_FILE, "tb", "README.md")  # fmt: skip
+               TRAINING_FILE, RUN_LOG, "tb", "README.md")  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,8 +311,16 @@ class Segments:
         atomic_write(self.path, json.dumps(self.record, indent=1).encode())
 
 
+#: what stops a run and saves its checkpoint (SIGHUP: the terminal closed); SIGPIPE stands for a broken pipe
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
 class StopRequest:
-    """SIGINT and SIGTERM set a flag (the training callback stops at the next step); later signals are ignored."""
+    """:data:`STOP_SIGNALS` and a broken output pipe (:class:`PipeGuard`) set a flag (the training callback stops at
+    the next step); later signals are ignored."""
+
+    #: the request installed in this process, which a broken pipe sets
+    active: StopRequest | None = None
 
     def __init__(self) -> None:
         self.signal: int | None = None
@@ -323,19 +332,82 @@ class StopRequest:
         if self.signal is None:
             self.signal = signum
 
+    @property
+    def reason(self) -> str:
+        if self.signal == getattr(signal, "SIGPIPE", -1):
+            return "a broken output pipe"
+        return signal.Signals(self.signal).name if self.signal is not None else "nothing"
+
     @contextlib.contextmanager
     def installed(self) -> Iterator[StopRequest]:
         if threading.current_thread() is not threading.main_thread():  # e.g. a Ray Tune trial: Tune stops it
             yield self
             return
-        previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
         for s in previous:
             signal.signal(s, self._handle)
+        StopRequest.active = self
         try:
             yield self
         finally:
+            StopRequest.active = None
             for s, handler in previous.items():
                 signal.signal(s, handler)
+
+
+class PipeGuard:
+    """A text stream that survives its reader: a write to a closed pipe (``train.py | tee log``, then Ctrl-C or a
+    closed pager) is dropped and asks the active :class:`StopRequest` to stop, instead of raising
+    ``BrokenPipeError`` inside the training loop."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream, self.broken = stream, False
+
+    def _guard(self, call: Any, *args: Any) -> Any:
+        if self.broken:
+            return None
+        try:
+            return call(*args)
+        except (BrokenPipeError, ValueError):  # ValueError: the stream was closed under us
+            self.broken = True
+            if StopRequest.active is not None:
+                StopRequest.active._handle(getattr(signal, "SIGPIPE", 13), None)
+            return None
+
+    def write(self, text: str) -> int:
+        self._guard(self.stream.write, text)
+        return len(text)
+
+    def flush(self) -> None:
+        self._guard(self.stream.flush)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+@contextlib.contextmanager
+def guarded_output() -> Iterator[None]:
+    """``sys.stdout`` and ``sys.stderr`` as :class:`PipeGuard` for the block; on leaving, a broken stdout is pointed
+    at ``/dev/null`` so that the interpreter's last flush cannot fail either."""
+    import sys
+
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = PipeGuard(sys.stdout), PipeGuard(sys.stderr)
+    try:
+        yield
+    finally:
+        guards = sys.stdout, sys.stderr
+        sys.stdout, sys.stderr = saved
+        for guard, stream in zip(guards, saved):
+            if isinstance(guard, PipeGuard) and guard.broken:
+                with contextlib.suppress(OSError, ValueError):
+                    os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+
+
+def log_event(run_dir: pathlib.Path, line: str) -> None:
+    """Append a timestamped line to the run's ``run.log`` (interruptions and how to resume them)."""
+    with open(pathlib.Path(run_dir) / RUN_LOG, "a") as f:
+        f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')} {line}\n")
 
 
 def memory_estimate(config: TrainConfig, obs_dim: int) -> dict[str, float]:

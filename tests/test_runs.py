@@ -216,7 +216,8 @@ def test_a_stale_temporary_file_is_cleaned_and_never_read(tmp_path):
     assert not list(out.rglob("*.tmp"))
 
 
-def test_sigterm_saves_like_ctrl_c(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_save_like_ctrl_c(tmp_path, signum):
     config = write_config(tmp_path, total_timesteps=100_000, checkpoint_freq=64)
     out = tmp_path / "run"
     process = subprocess.Popen(
@@ -226,12 +227,28 @@ def test_sigterm_saves_like_ctrl_c(tmp_path):
         text=True,
     )
     _wait_for("checkpoints/ckpt_*.zip", out)
-    process.send_signal(signal.SIGTERM)
-    process.send_signal(signal.SIGTERM)  # a second signal while saving must not lose the checkpoint
-    stdout, _ = process.communicate(timeout=120)
+    process.send_signal(signum)
+    process.send_signal(signum)  # a second signal while saving must not lose the checkpoint
+    _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130
     (interrupted,) = (out / "checkpoints").glob("interrupted_*.zip")
-    assert f"--resume {interrupted}" in stdout
+    assert f"--resume {interrupted}" in stderr and f"--resume {interrupted}" in (out / "run.log").read_text()
+    assert signal.Signals(signum).name in (out / "run.log").read_text()
+    assert read_run_state(interrupted)["timesteps"] == MACDPPO.load(interrupted).num_timesteps
+
+
+def test_a_pipe_whose_reader_goes_away_stops_the_run_with_its_checkpoint(tmp_path):
+    """``train.py 2>&1 | tee log``, then the reader dies: the progress bar's next write finds the pipe broken."""
+    config = write_config(tmp_path, total_timesteps=100_000, checkpoint_freq=64)
+    out = tmp_path / "run"
+    command = [sys.executable, str(ROOT / "train.py"), "--config", str(config), "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    _wait_for("checkpoints/ckpt_*.zip", out)
+    process.stdout.close()  # the reader closes its end under the process
+    assert process.wait(timeout=120) == 130
+    (interrupted,) = (out / "checkpoints").glob("interrupted_*.zip")
+    log = (out / "run.log").read_text()
+    assert "broken output pipe" in log and f"--resume {interrupted}" in log
     assert read_run_state(interrupted)["timesteps"] == MACDPPO.load(interrupted).num_timesteps
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import shlex
+import sys
 from typing import Any
 
 import yaml
@@ -21,9 +21,10 @@ from sb3_macd.cli.common import (
 from sb3_macd.cli.parsers import train_parser
 from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
-from sb3_macd.runs import RunDir, checkpoint_run_dir
+from sb3_macd.runs import RunDir, checkpoint_run_dir, guarded_output
 from sb3_macd.seeds import check_training_seed
 from sb3_macd.training import TrainConfig, TrainingInterrupted, load_config, train
+from sb3_macd.training.run import resume_line
 
 
 def grid_main(args: argparse.Namespace) -> int:
@@ -173,6 +174,12 @@ def run_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return grid_main(args)
         except (ValueError, FileNotFoundError, MissingExtraError) as error:
             parser.error(str(error))
+    with guarded_output():  # a reader that goes away (train.py | tee, then Ctrl-C) stops the run like a signal
+        return train_runs(parser, args)
+
+
+def train_runs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """One run, or one per ``--seeds``, one after the other."""
     try:
         refuse_unused(parser, args, "to a single run (it is a --sweep / --tune flag)", dests(parser) - GRID_FLAGS)
         config = resolve_train_config(args)
@@ -217,7 +224,7 @@ def run_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             )
             print_training_summary(final)
     except TrainingInterrupted as stop:
-        print(f"resume with: python train.py --resume {shlex.quote(str(stop.checkpoint))}")
+        print(resume_line(stop.checkpoint), file=sys.stderr)
         return 130
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import shlex
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -139,6 +140,7 @@ def run_stage(
         state = {"stage": index, "wall_time_min": round(segments.productive_minutes(), 2)}
         path = save_checkpoint(model, RunDir(run.run_dir).checkpoints_dir / f"interrupted_{model.num_timesteps}.zip", state)
         segments.update(model.num_timesteps)
+        runs.log_event(run.run_dir, f"interrupted by {stop.reason} at {model.num_timesteps} timesteps; {resume_line(path)}")
         print(f"\ninterrupted at {model.num_timesteps} timesteps; checkpoint saved to {path}")
         raise TrainingInterrupted(path)
     if callbacks.clock.out_of_time:
@@ -292,6 +294,10 @@ def write_model_card(run_dir: pathlib.Path, config: TrainConfig, model: MACDPPO,
         "```",
     ]
     (run_dir / "README.md").write_text("\n".join(lines) + "\n")
+
+
+def resume_line(checkpoint: pathlib.Path) -> str:
+    return f"resume with: python train.py --resume {shlex.quote(str(checkpoint))}"
 
 
 class TrainingInterrupted(Exception):
