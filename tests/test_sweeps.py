@@ -202,6 +202,57 @@ def test_a_second_process_cannot_train_into_a_folder_in_use(tmp_path):
         held.close()
 
 
+def test_a_second_driver_on_a_sweep_folder_is_refused_in_one_line(tmp_path, capsys):
+    out = tmp_path / "smoke"
+    held = runs.lock_run_dir(out)  # the first driver
+    try:
+        with pytest.raises(SystemExit) as stop:
+            train_main(["--sweep", str(SMOKE), "--out", str(out)])
+    finally:
+        held.close()
+    err = capsys.readouterr().err.strip()
+    assert stop.value.code == 2 and len(err.splitlines()) == 1 and "another process is training in" in err
+    assert not (out / "cells.json").exists()  # refused before it wrote anything
+
+
+def test_a_damaged_newest_checkpoint_is_passed_over_with_a_warning(tmp_path):
+    cell = tiny_cell(tmp_path, 256)
+    train(cell.config.override({"total_timesteps": 256, "checkpoint_freq": 64}), cell.run_dir, progress=False)
+    (cell.run_dir / "model.zip").unlink()  # as if killed before the end
+    checkpoints = sorted(cell.run_dir.glob("checkpoints/ckpt_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    newest, before = checkpoints[-1], checkpoints[-2]
+    newest.write_bytes(newest.read_bytes()[:100])  # a kill or a full disk cut its write short
+    with pytest.warns(UserWarning, match="passing over a damaged checkpoint"):
+        assert sweeps.newest_checkpoint(cell.run_dir) == before
+
+
+def test_a_full_disk_during_a_checkpoint_write_loses_nothing_before_it(tmp_path, monkeypatch):
+    import errno
+
+    cell = tiny_cell(tmp_path, 256)
+    config = cell.config.override({"total_timesteps": 256, "checkpoint_freq": 64})
+    real_fsync, calls = runs.os.fsync, []
+
+    def full_disk(fd):  # the third checkpoint's write: half of it reaches the disk, then ENOSPC
+        name = os.readlink(f"/proc/self/fd/{fd}")
+        if "ckpt_" in name and name.endswith(".zip.tmp"):
+            calls.append(name)
+            if len(calls) == 3:
+                os.ftruncate(fd, os.fstat(fd).st_size // 2)
+                raise OSError(errno.ENOSPC, "No space left on device")
+        real_fsync(fd)
+
+    monkeypatch.setattr(runs.os, "fsync", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        train(config, cell.run_dir, progress=False)
+    monkeypatch.setattr(runs.os, "fsync", real_fsync)
+    assert list(cell.run_dir.rglob("*.tmp"))  # the cut write is a temporary file, never a checkpoint
+    newest = sweeps.newest_checkpoint(cell.run_dir)
+    assert runs.read_run_state(newest)["timesteps"] == 128  # the two complete checkpoints are intact
+    sweeps.run_cell(cell, pick_episodes=2)  # the sweep's resume continues from there
+    assert sweeps.cell_status(cell)["state"] == "done" and not list(cell.run_dir.rglob("*.tmp"))
+
+
 def _sweep_command(out):
     return [sys.executable, str(ROOT / "train.py"), "--sweep", str(SMOKE), "--workers", "2", "--out", str(out)]
 

@@ -11,7 +11,7 @@ from typing import Any
 import yaml
 
 from sb3_macd.extras import require
-from sb3_macd.runs import atomic_write
+from sb3_macd.runs import atomic_write, lock_run_dir
 from sb3_macd.sweeps.spec import Cell, SpecError, load_sweep
 from sb3_macd.sweeps.trial import finished_record, sweep_trainable
 
@@ -104,7 +104,22 @@ def run_sweep(
     if workers < 1:
         raise SpecError(f"--workers must be >= 1, got {workers}")
     root.mkdir(parents=True, exist_ok=True)
+    lock = lock_run_dir(root)  # a second driver on this sweep folder is refused here, before it writes anything
+    try:
+        return _drive(spec, cells, root, workers, address, threads, train_options)
+    finally:
+        lock.close()
 
+
+def _drive(
+    spec: dict[str, Any],
+    cells: list[Cell],
+    root: pathlib.Path,
+    workers: int,
+    address: str | None,
+    threads: int | None,
+    train_options: dict[str, Any] | None,
+) -> dict[str, str]:
     atomic_write(root / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False).encode())
     atomic_write(root / "cells.json", json.dumps([c.to_json() for c in cells], indent=1).encode())
 

@@ -8,6 +8,7 @@ import json
 import pathlib
 import shutil
 import time
+import warnings
 from typing import Any
 
 import torch as th
@@ -19,12 +20,17 @@ from sb3_macd.training import DEFAULTS, TrainConfig, choose_model, train
 
 def newest_run_state(run_dir: pathlib.Path) -> tuple[pathlib.Path, dict[str, Any]] | None:
     """The checkpoint (or final model) with the most timesteps, to continue from, and its run state
-    (``timesteps``, ``wall_time_min``, ...)."""
+    (``timesteps``, ``wall_time_min``, ...). A file that cannot be read (a kill or a full disk during its write)
+    is passed over with a warning: the resume falls back to the checkpoint before it."""
 
     found = []
     run = RunDir(run_dir)
     for path in [*run.checkpoints_dir.glob("*.zip"), run.model_file]:
-        state = read_run_state(path) if path.is_file() else None
+        try:
+            state = read_run_state(path) if path.is_file() else None
+        except ValueError as error:
+            warnings.warn(f"passing over a damaged checkpoint: {error}", stacklevel=2)
+            continue
         if state is not None:
             found.append((int(state["timesteps"]), path == run.model_file, path, state))
     if not found:
