@@ -15,6 +15,7 @@ EXTRAS = {
     "viz": ("matplotlib, imageio, imageio-ffmpeg", "plots and videos (evaluate.py --plot / --attention / --render)"),
     "zoo": ("rl_zoo3", "the rl-zoo3 route (python -m sb3_macd.zoo)"),
     "mpe2": ("mpe2", "the mpe2 scenarios (sb3_macd.envs.mpe2_compat)"),
+    "supersuit": ("supersuit", "SuperSuit's wrappers (tests/test_supersuit.py)"),
     "peer": ("benchmarl, vmas, torchrl, torch-geometric", "the BenchMARL peer benchmark (benchmarks/peer.py)"),
 }
 
