@@ -435,17 +435,30 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    import secrets
+
     ray = pathlib.Path(sys.executable).with_name("ray")
     start = [str(ray), "start", "--head", f"--port={port}", "--num-cpus=1", "--include-dashboard=false", "--block"]
-    head = subprocess.Popen(start, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # Ray 2.61's token authentication: the head and every driver share the token (here by RAY_AUTH_TOKEN)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_AUTH_TOKEN": secrets.token_hex(16)}
+    head = subprocess.Popen(start, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         spec = write_spec(
             tmp_path, name="one", methods=["macd"], pick_episodes=2, cells=[{"name": "a", **TINY_CELL, "timesteps": 128}]
         )
         command = [sys.executable, str(ROOT / "train.py"), "--sweep", str(spec), "--address", f"127.0.0.1:{port}",
                    "--out", str(tmp_path / "sweep")]  # fmt: skip
-        env = {**os.environ, "PYTHONPATH": str(ROOT)}
-        for _ in range(60):  # the head needs a few seconds to accept drivers
+        (tmp_path / "home").mkdir()
+        stranger = {k: v for k, v in env.items() if k != "RAY_AUTH_TOKEN"} | {"HOME": str(tmp_path / "home")}
+        for _ in range(60):  # the head needs a few seconds to accept drivers; one without the token is refused
+            refused = subprocess.run(command, cwd=tmp_path, env=stranger, capture_output=True, text=True, timeout=600)
+            if "Token authentication" in refused.stderr:
+                break
+            time.sleep(2)
+        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr[-2000:]
+        assert "cannot join the Ray cluster" in refused.stderr and "Token authentication" in refused.stderr
+        assert not list((tmp_path / "sweep").glob("*/run.json"))  # no cell started
+        for _ in range(60):
             done = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
             if done.returncode == 0 or "1 of 1 cells done" in done.stdout:
                 break
@@ -455,6 +468,7 @@ def test_a_sweep_joins_a_running_cluster_with_address(tmp_path):
     finally:
         os.killpg(head.pid, signal.SIGKILL)
         head.wait()
+        subprocess.run([str(ray), "stop", "--force"], env=env, capture_output=True, timeout=120)
     # the dead cluster's address stays behind (/tmp/ray/ray_current_cluster): a local sweep must not try to join it
     local = [c for c in command if c not in ("--address", f"127.0.0.1:{port}")]
     local[local.index("--out") + 1] = str(tmp_path / "local")

@@ -27,7 +27,11 @@ def start_ray(address: str | None, workers: int, threads: int | None) -> tuple[i
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     os.environ.setdefault("RAY_worker_niceness", "0")  # trials are the work: not Ray's default nice 15
     if address:
-        ray.init(address=address, log_to_driver=False, configure_logging=False)
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except Exception as error:  # Ray raises ConnectionError, RuntimeError, ... (an auth token missing, no head)
+            lines = str(error).strip().splitlines() or [type(error).__name__]
+            raise SpecError(f"cannot join the Ray cluster at {address}: {lines[-1]}") from None
         return threads or 1, float(threads or 1)
     cores = os.cpu_count() or 1
     # "local": a new embedded instance, even when `ray start` left a cluster address behind on this machine
