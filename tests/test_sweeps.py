@@ -278,6 +278,7 @@ def test_the_smoke_sweep_survives_a_killed_driver_and_prints_both_tables(tmp_pat
     again = subprocess.run(_sweep_command(out), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
     assert "12 of 12 cells done" in again.stdout
+    assert not sweeps.driver.ray_temp_dir(out).exists()  # Ray's session files of the sweep are gone
     for name, record in finished.items():  # not retrained
         assert (out / name / sweeps.DONE_FILE).read_text() == record
         assert len(json.loads((out / name / "training.json").read_text())["segments"]) == 1

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import os
 import pathlib
+import shutil
+import tempfile
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import yaml
@@ -16,7 +21,7 @@ from sb3_macd.sweeps.spec import Cell, SpecError, load_sweep
 from sb3_macd.sweeps.trial import finished_record, sweep_trainable
 
 
-def start_ray(address: str | None, workers: int, threads: int | None) -> tuple[int, float]:
+def start_ray(address: str | None, workers: int, threads: int | None, root: pathlib.Path | None = None) -> tuple[int, float]:
     """Embedded local Ray with the machine's cores (or join ``address``). Returns each trial's torch threads
     (``threads``, else the cores split between the workers; 1 on a cluster) and the Ray CPUs it asks for (a
     local run splits the cores so that ``workers`` trials fit; a cluster trial asks for its threads)."""
@@ -35,8 +40,30 @@ def start_ray(address: str | None, workers: int, threads: int | None) -> tuple[i
         return threads or 1, float(threads or 1)
     cores = os.cpu_count() or 1
     # "local": a new embedded instance, even when `ray start` left a cluster address behind on this machine
-    ray.init(address="local", num_cpus=cores, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    ray.init(address="local", num_cpus=cores, include_dashboard=False, log_to_driver=False, configure_logging=False,
+             _temp_dir=str(ray_temp_dir(root)) if root is not None else None)  # fmt: skip
     return threads or max(1, cores // workers), cores / workers
+
+
+def ray_temp_dir(root: pathlib.Path) -> pathlib.Path:
+    """Where a local sweep's Ray keeps its session files: one folder per sweep folder, under the system's temp
+    folder (Ray's socket paths must stay under 107 characters, which a folder inside a deep sweep folder would
+    pass), removed when the sweep ends."""
+    key = hashlib.sha1(str(pathlib.Path(root).resolve()).encode()).hexdigest()[:10]
+    return pathlib.Path(tempfile.gettempdir()) / f"sb3_macd_ray_{key}"
+
+
+@contextlib.contextmanager
+def ray_session(root: pathlib.Path, address: str | None, workers: int, threads: int | None) -> Iterator[tuple[int, float]]:
+    """:func:`start_ray` for the block; then Ray stops and a local sweep's session files are removed."""
+    import ray
+
+    try:
+        yield start_ray(address, workers, threads, root)
+    finally:
+        ray.shutdown()
+        if not address:
+            shutil.rmtree(ray_temp_dir(root), ignore_errors=True)
 
 
 def tune_run_config(name: str, root: pathlib.Path, metric_columns: list[str], parameter_columns: Any):
@@ -127,9 +154,21 @@ def _drive(
     atomic_write(root / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False).encode())
     atomic_write(root / "cells.json", json.dumps([c.to_json() for c in cells], indent=1).encode())
 
+    with ray_session(root, address, workers, threads) as (threads, cpus):
+        return _fit(spec, cells, root, workers, threads, cpus, train_options)
+
+
+def _fit(
+    spec: dict[str, Any],
+    cells: list[Cell],
+    root: pathlib.Path,
+    workers: int,
+    threads: int,
+    cpus: float,
+    train_options: dict[str, Any] | None,
+) -> dict[str, str]:
     from ray import tune
 
-    threads, cpus = start_ray(address, workers, threads)
     for cell in cells:
         cell.config = cell.config.override({"torch_threads": threads})
     tuner = tune.Tuner(

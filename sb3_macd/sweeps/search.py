@@ -12,7 +12,7 @@ import torch as th
 
 from sb3_macd.extras import require
 from sb3_macd.fairness import METHOD_ALGO_SETTINGS, METHOD_POLICY_SETTINGS
-from sb3_macd.sweeps.driver import start_ray, tune_run_config
+from sb3_macd.sweeps.driver import ray_session, tune_run_config
 from sb3_macd.sweeps.spec import CELL_KEYS, SpecError, check_keys, read_yaml, resolve_cell_config
 from sb3_macd.training import MERGED, METHODS, SETTINGS, TrainConfig, train
 
@@ -112,12 +112,12 @@ def run_search(
     name = spec.get("name", pathlib.Path(spec_path).stem)
     root = pathlib.Path(root) if root is not None else pathlib.Path("runs") / "tune" / name
     root.mkdir(parents=True, exist_ok=True)
-    torch_threads, cpus = start_ray(address, workers, threads)
     suffix = (lambda m: "") if len(searches) == 1 else (lambda m: f"_{m}")
-    return [
-        _search_one(spec, spec_path, base, space, trials, root, suffix(method), workers, torch_threads, cpus)
-        for method, (base, space) in searches.items()
-    ]
+    with ray_session(root, address, workers, threads) as (torch_threads, cpus):
+        return [
+            _search_one(spec, spec_path, base, space, trials, root, suffix(method), workers, torch_threads, cpus)
+            for method, (base, space) in searches.items()
+        ]
 
 
 def _search_one(
