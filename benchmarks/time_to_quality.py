@@ -16,9 +16,10 @@ Thresholds (validation episodes only: 50 every ``eval_freq`` steps, seeds 500,00
 Recipes: ``today`` is the configs at the commit where the time-to-quality issue started
 (``benchmarks/time_to_quality/today_navigation_<method>.yaml``; its T15 is read from the shipped chain's records,
 ``benchmarks/paper/table1/current/nav15_<method>_s0``, seed 0, where it never reached the threshold: it counts as
-the cap); ``new`` is the shipped configs (``sb3_macd/configs/navigation_<method>.yaml`` and, at N=15,
-``navigation_<method>_finetune.yaml``). Every run: one torch thread, two runs side by side, as a chain runs; its
-minutes are the wall-clock that produced the model, evaluations included (``evaluations.jsonl``).
+the cap); ``new`` is the candidate (``new_navigation_<method>.yaml``, and ``..._finetune.yaml`` at N=15), which
+becomes the shipped configs only where validation says it is faster. Every run: one torch thread, two runs side
+by side, as a chain runs; its minutes are the wall-clock that produced the model, evaluations included
+(``evaluations.jsonl``).
 """
 
 from __future__ import annotations
@@ -43,19 +44,19 @@ FIGURES = ROOT / "benchmarks" / "records" / "time_to_quality"
 METHODS = ("macd", "transfer")
 LABEL = {"macd": "MACD-RL", "transfer": "TRANSFER"}
 RECIPES = ("today", "new")
-CAP_MINUTES = 240.0
+#: minutes after which a run counts as never reaching its threshold (a run the cap ended reports its best point)
+CAPS = {"t6": 60.0, "t15": 240.0}
 #: the shipped chain's N=15 cells: today's T15, one seed
 TODAY_T15 = ROOT / "benchmarks" / "paper" / "table1" / "current" / "nav15_{method}_s0"
 RECORD_FILES = ("evaluations.jsonl", "training.json", "config.yaml")
 
 
 def config_path(threshold: str, recipe: str, method: str) -> pathlib.Path:
-    if recipe == "today":
-        if threshold == "t15":
-            raise SystemExit("today's T15 is the shipped chain's record (benchmarks/paper/table1/current): not rerun")
-        return ROOT / "benchmarks" / "time_to_quality" / f"today_navigation_{method}.yaml"
-    name = f"navigation_{method}.yaml" if threshold == "t6" else f"navigation_{method}_finetune.yaml"
-    return ROOT / "sb3_macd" / "configs" / name
+    """A recipe's config: ``benchmarks/time_to_quality/<recipe>_navigation_<method>[_finetune].yaml``."""
+    if recipe == "today" and threshold == "t15":
+        raise SystemExit("today's T15 is the shipped chain's record (benchmarks/paper/table1/current): not rerun")
+    suffix = "" if threshold == "t6" else "_finetune"
+    return ROOT / "benchmarks" / "time_to_quality" / f"{recipe}_navigation_{method}{suffix}.yaml"
 
 
 def controller_threshold() -> dict[str, float]:
@@ -94,7 +95,8 @@ def train_command(threshold: str, recipe: str, method: str, seed: int, max_minut
 
 
 def run_all(args: argparse.Namespace) -> None:
-    jobs = [train_command(args.threshold, args.recipe, m, s, args.max_minutes) for s in args.seeds for m in args.methods]
+    minutes = min(args.max_minutes or CAPS[args.threshold], CAPS[args.threshold])
+    jobs = [train_command(args.threshold, args.recipe, m, s, minutes) for s in args.seeds for m in args.methods]
     jobs = [j for j in jobs if j]
     if args.threshold == "t15":
         controller_threshold()  # once, before the workers start
@@ -173,10 +175,11 @@ def collect() -> dict[tuple[str, str, str], list[tuple[int, dict]]]:
 
 
 def minutes_or_cap(result: dict, threshold: str) -> float:
-    """Minutes to the threshold; a run that never reached it counts as the cap (T15) or its own minutes."""
+    """Minutes to the threshold; a run that never reached it counts as the threshold's cap (:data:`CAPS`), also
+    when it was stopped sooner."""
     if result["hit"] is not None:
         return float(result["hit"]["wall_time_min"])
-    return CAP_MINUTES if threshold == "t15" else float("inf")
+    return CAPS[threshold]
 
 
 def fmt_point(e: dict | None) -> str:
@@ -194,9 +197,11 @@ def report(args: argparse.Namespace) -> None:
         "500,000 + k, deterministic) first reaches **T6**: 95% success at navigation N=6 from scratch; **T15**: the "
         "scripted controller's score on the same episodes at N=15 "
         + (f"({100 * t15[0]:.0f}% success and {t15[1]:.2f} steps or fewer)" if t15[0] else "(not computed yet)")
-        + ", from the shipped N=6 model of the same method, capped at 4 h (a run that never reached it counts as "
-        "the cap). `today`: the configs at the commit where this benchmark started (its T15 is the shipped chain's "
-        "seed-0 record); `new`: the shipped configs. One torch thread a run, two runs side by side, on "
+        + ", from the shipped N=6 model of the same method. A run that never reached its threshold counts as the "
+        f"cap ({CAPS['t6']:.0f} min for T6, {CAPS['t15']:.0f} min for T15), also when it was stopped sooner. "
+        "`today`: the configs at the commit where this benchmark started (`benchmarks/time_to_quality/today_*`; "
+        "its T15 is the shipped chain's seed-0 record, validation every 100k steps); `new`: the candidate "
+        "(`new_*`). One torch thread a run, two runs side by side, on "
         f"{machine()}. Median over seeds; the ratio is today's median over the new one.",
         "",
         "| threshold | method | recipe | seeds | minutes per seed | median | ratio | at the end (last evaluation) |",
@@ -261,7 +266,7 @@ def main() -> None:
     run.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     run.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     run.add_argument("--workers", type=int, default=2)
-    run.add_argument("--max-minutes", type=float, default=CAP_MINUTES)
+    run.add_argument("--max-minutes", type=float, help="stop a run sooner than its threshold's cap")
     sub.add_parser("record", help="copy the runs' records into benchmarks/records/time_to_quality")
     parser.add_argument("--no-write", action="store_true", help="print the section, leave RESULTS.md as it is")
     parser.add_argument("--check", action="store_true", help="exit 1 if RESULTS.md's section differs from this run's")
