@@ -569,3 +569,17 @@ def test_a_resumed_segment_does_not_replay_the_first_segments_episodes(tiny_conf
     fresh, resumed, again = first_observation(None), first_observation(checkpoint), first_observation(checkpoint)
     assert not np.allclose(fresh, resumed)  # the resumed segment's episodes are new ones...
     np.testing.assert_array_equal(resumed, again)  # ...and the same ones for every resume of that checkpoint
+
+
+def test_tuned_model_is_the_shipped_configs_model_and_python_train_py_ends_by_itself():
+    from sb3_macd.training import tuned_model
+
+    config = load_config(CONFIG_DIR / "navigation_transfer.yaml")
+    model = tuned_model("navigation", "transfer", n_agents=4)
+    assert (model.n_envs, model.n_steps, model.batch_size, model.n_epochs) == (
+        config.n_envs, config.algo_kwargs["n_steps"], config.algo_kwargs["batch_size"], config.algo_kwargs["n_epochs"]
+    )  # fmt: skip
+    assert model.policy_kwargs["comm"] == "range" and model.env.observation_space["obs"].shape[0] == 4
+    assert model.get_vec_normalize_env() is not None  # the config's reward normalisation
+    for method in ("macd", "transfer", "none"):  # the default configs stop at 95% validation success
+        assert load_config(CONFIG_DIR / f"navigation_{method}.yaml").stop_success == 0.95

@@ -32,6 +32,8 @@ eval_episodes: 50
 checkpoint_freq: 250000
 curriculum: [3, 6]  # TRANSFER-style: N=3 until 80% evaluation success, then N=6
 curriculum_threshold: 0.8
+# `python train.py` ends by itself once validation success at N=6 reaches 95% (else at total_timesteps)
+stop_success: 0.95
 normalize_reward: true
 success_bonus: 10.0
 torch_threads: 2

@@ -54,7 +54,15 @@ from sb3_macd.training.models import (
     saved_scenario,
     warm_start,
 )
-from sb3_macd.training.run import TrainingInterrupted, finish_run, prepare_run, run_stage, train, training_env
+from sb3_macd.training.run import (
+    TrainingInterrupted,
+    finish_run,
+    prepare_run,
+    run_stage,
+    train,
+    training_env,
+    tuned_model,
+)
 from sb3_macd.training.shaping import CoverageShaping, SuccessBonus
 
 __all__ = [
@@ -63,5 +71,6 @@ __all__ = [
     "ValidationEvaluation", "WallClock", "apply_schedules", "build_model", "choose_model", "default_config_path",
     "evaluate_saved_model", "finish_run", "load_config", "load_saved_model", "load_scenario_config",
     "load_vec_normalize", "model_candidates", "parse_schedule", "prepare_run", "recorded_choice", "resume_model",
-    "rule_checkpoints", "rule_key", "run_stage", "saved_scenario", "stage_callbacks", "train", "training_env", "warm_start",
+    "rule_checkpoints", "rule_key", "run_stage", "saved_scenario", "stage_callbacks", "train", "training_env", "tuned_model",
+    "warm_start",
 ]  # fmt: skip

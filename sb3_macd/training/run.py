@@ -25,8 +25,16 @@ from sb3_macd.ppo import MACDPPO
 from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
 from sb3_macd.training.callbacks import stage_callbacks
-from sb3_macd.training.config import TrainConfig
-from sb3_macd.training.models import build_model, load_scenario_config, reseed_segment, resume_model, warm_start
+from sb3_macd.training.config import TrainConfig, load_config
+from sb3_macd.training.models import (
+    _config_kwargs,
+    _kwargs_errors,
+    build_model,
+    load_scenario_config,
+    reseed_segment,
+    resume_model,
+    warm_start,
+)
 from sb3_macd.training.shaping import shaped
 
 
@@ -59,6 +67,25 @@ def training_env(config: TrainConfig, env_kwargs: dict[str, Any], reward_stats: 
     if reward_stats is not None:
         env.ret_rms = reward_stats
     return env
+
+
+def tuned_model(
+    env: str = "navigation", method: str = "macd", seed: int = 0, tensorboard_log: str | None = None, **team: int
+) -> MACDPPO:
+    """A ``MACDPPO`` with a shipped config's settings (``sb3_macd/configs/<env>_<method>.yaml``: network, PPO
+    settings, number of teams) on that config's training env (reward normalisation and bonus included), at the
+    config's team size or ``team`` (e.g. ``n_agents=15``), for ``model.learn(...)`` with any SB3 callback. The
+    config's curriculum and its stops are :func:`train`'s (``train.py``), not applied here.
+
+    >>> model = tuned_model("navigation", "transfer", n_agents=6)  # doctest: +SKIP
+    >>> model.learn(50_000)  # doctest: +SKIP
+    """
+    config = load_config(None, env=env, method=method).override({"seed": int(seed)}, team=team or None)
+    venv = training_env(config, config.stage_kwargs(None))
+    algo_kwargs, policy_kwargs = _config_kwargs(config)
+    with _kwargs_errors():
+        return MACDPPO("MACDPolicy", venv, policy_kwargs=policy_kwargs, seed=config.seed, tensorboard_log=tensorboard_log,
+                       **algo_kwargs)  # fmt: skip
 
 
 def prepare_run(
