@@ -130,10 +130,11 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
 
     readme = (ROOT.parent / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
-    assert len(blocks) >= 2
+    assert len(blocks) >= 1
     monkeypatch.chdir(tmp_path)
     for block in blocks:
-        tiny = block.replace("model.learn(100_000)", "model.learn(512)").replace(
+        tiny = block.replace("model.learn(30_000)", "model.learn(512)").replace("episodes=20", "episodes=2")
+        tiny = tiny.replace(
             'MACDPPO("MACDPolicy", env,', 'MACDPPO("MACDPolicy", env, n_steps=32, batch_size=256, n_epochs=1,'
         )
         assert tiny.count("n_steps=32") == block.count('MACDPPO("MACDPolicy", env,')
@@ -142,16 +143,31 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
 
 
 def test_every_figure_in_the_readme_prose_comes_from_a_results_section():
-    """A decimal quoted in the README's prose (tables are tools/ship.py's output) must appear in
-    benchmarks/RESULTS.md or models/README.md, where a script wrote it: a figure changed there and not here fails."""
+    """A decimal quoted in the README, prose or table, must appear in benchmarks/RESULTS.md or models/README.md,
+    where a script wrote it: a figure changed there and not here fails. The results tables' cells must also stand in
+    one row of RESULTS' Table I or II with the same team (the same N / predators v preys)."""
     import re
 
     repo = ROOT.parent
-    prose = "\n".join(line for line in (repo / "README.md").read_text().splitlines() if not line.lstrip().startswith("|"))
-    sources = (repo / "benchmarks" / "RESULTS.md").read_text() + (repo / "models" / "README.md").read_text()
-    figures = set(re.findall(r"(?<![\w.])(\d+\.\d+)", prose))
+    readme = (repo / "README.md").read_text()
+    results = (repo / "benchmarks" / "RESULTS.md").read_text()
+    sources = results + (repo / "models" / "README.md").read_text()
+    figures = set(re.findall(r"(?<![\w.])(\d+\.\d+)", readme))
     assert len(figures) > 20  # the check reads the README's figures at all
     assert sorted(f for f in figures if f not in sources) == []
+    rows = {}
+    for line in results.splitlines():
+        if line.startswith("| ") and line.split("|")[1].strip() in ("6", "15", "20", "29", "3v1", "5v2", "7v2", "7v4"):
+            rows.setdefault(line.split("|")[1].strip(), []).append(line)
+    checked = 0
+    for line in readme.splitlines():
+        cells = [c.strip() for c in line.split("|")[1:-1]]
+        if not cells or cells[0] not in rows:
+            continue
+        numbers = [n for c in cells[1:] for n in re.findall(r"\d+\.\d+", c)]
+        assert any(all(n in row for n in numbers) for row in rows[cells[0]]), line
+        checked += 1
+    assert checked == 8  # Table I's four team sizes and Table II's four teams
 
 
 @pytest.mark.skipif(not (ROOT.parent / ".git").exists(), reason="needs the source tree's git checkout")

@@ -1,10 +1,10 @@
-"""Evaluate the shipped models and refresh models/*.eval.json and the README's table.
+"""Evaluate the shipped models and refresh models/*.eval.json and models/README.md's table ("Evaluated").
 
     python tools/ship.py [--episodes 100] [--only NAME [NAME ...]]
 
 Each ``<name>.eval.json`` is ``evaluate.py <name>.zip --episodes N --format json`` (per-episode results on seeds
 1,000,000 + k, deterministic). ``--only`` re-evaluates just those models (the ones you shipped) and keeps the
-others' ``.eval.json``, which is what re-evaluating them would write again. The README's table per scenario is
+others' ``.eval.json``, which is what re-evaluating them would write again. models/README.md's table per scenario is
 built from the ``.eval.json`` files, with the TRANSFER model as the t-test baseline. ``<name>.yaml`` beside each zip
 is the config ``train.py`` trained it with, and ``<name>.train.json`` its training record (timesteps, wall-clock
 time, evaluation during training). The models of one scenario must share one recipe (``sb3_macd.fairness``):
@@ -32,7 +32,7 @@ from sb3_macd.training import load_scenario_config
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HERE = ROOT / "models"  # the shipped models
-README = ROOT / "README.md"
+README = ROOT / "models" / "README.md"  # the shipped models' card
 
 
 def main() -> None:

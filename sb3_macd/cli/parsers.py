@@ -48,7 +48,7 @@ def train_parser() -> argparse.ArgumentParser:
         "--trust-model", action="store_true", help="load --resume/--init-from with SB3's unpickling (see README, Security)"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    grid = p.add_argument_group("experiment grids and hyperparameter search on Ray Tune (see README, Sweeps)")
+    grid = p.add_argument_group("experiment grids and hyperparameter search on Ray Tune (see docs/guide.md, Sweeps)")
     grid.add_argument(
         "--sweep", metavar="SPEC.yaml", help="train every cell of a sweep spec (e.g. sb3_macd/sweeps/paper.yaml)"
     )
