@@ -134,9 +134,7 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for block in blocks:
         tiny = block.replace("model.learn(30_000)", "model.learn(512)").replace("episodes=20", "episodes=2")
-        tiny = tiny.replace(
-            'MACDPPO("MACDPolicy", env,', 'MACDPPO("MACDPolicy", env, n_steps=32, batch_size=256, n_epochs=1,'
-        )
+        tiny = tiny.replace('MACDPPO("MACDPolicy", env,', 'MACDPPO("MACDPolicy", env, n_steps=32, batch_size=256, n_epochs=1,')
         assert tiny.count("n_steps=32") == block.count('MACDPPO("MACDPolicy", env,')
         exec(compile(tiny, "README.md", "exec"), {})
     assert (tmp_path / "macd.zip").is_file()
