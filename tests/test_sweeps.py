@@ -253,6 +253,45 @@ def test_a_full_disk_during_a_checkpoint_write_loses_nothing_before_it(tmp_path,
     assert sweeps.cell_status(cell)["state"] == "done" and not list(cell.run_dir.rglob("*.tmp"))
 
 
+def _holder_of(lock: pathlib.Path) -> int | None:
+    """The pid of the process that has ``lock`` open (the trial training into that run folder), if any."""
+    for fd_dir in pathlib.Path("/proc").glob("[0-9]*/fd"):
+        try:
+            if any(os.readlink(fd) == str(lock) for fd in fd_dir.iterdir()):
+                return int(fd_dir.parent.name)
+        except OSError:
+            continue
+    return None
+
+
+@pytest.mark.slow
+def test_a_trial_worker_killed_mid_cell_loses_at_most_a_checkpoint_interval_and_no_other_cell(tmp_path):
+    cells = [{"name": "a", **TINY_CELL, "timesteps": 4096}, {"name": "b", **TINY_CELL, "timesteps": 256}]
+    spec = write_spec(tmp_path, name="two", methods=["macd"], pick_episodes=2, cells=cells)
+    out = tmp_path / "sweep"
+    command = [sys.executable, str(ROOT / "train.py"), "--sweep", str(spec), "--workers", "1", "--out", str(out)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    driver = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    run_a = out / "a_macd_s0"
+    deadline = time.time() + 300
+    while not list(run_a.glob("checkpoints/ckpt_*.zip")) and time.time() < deadline:
+        time.sleep(0.1)
+    worker = _holder_of((run_a / ".lock").resolve())
+    assert worker is not None and worker != driver.pid
+    os.kill(worker, signal.SIGKILL)  # kill -9 of the trial's worker, wherever it is in its step
+    first, _ = driver.communicate(timeout=600)
+    assert driver.returncode == 1 and "a_macd_s0" in first, first[-2000:]
+    kept = max(runs.read_run_state(p)["timesteps"] for p in run_a.glob("checkpoints/ckpt_*.zip"))
+    b_record = (out / "b_macd_s0" / sweeps.DONE_FILE).read_text()  # the other cell ran and finished meanwhile
+    again = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert "2 of 2 cells done" in again.stdout, again.stdout[-2000:] + again.stderr[-2000:]
+    segments = json.loads((run_a / "training.json").read_text())["segments"]
+    assert segments[-1]["from_timesteps"] == kept and segments[-1]["to_timesteps"] >= 4096
+    lines = [json.loads(x)["timesteps"] for x in (run_a / "evaluations.jsonl").read_text().splitlines()]
+    assert lines == sorted(set(lines))
+    assert (out / "b_macd_s0" / sweeps.DONE_FILE).read_text() == b_record  # not touched by the resume
+
+
 def _sweep_command(out):
     return [sys.executable, str(ROOT / "train.py"), "--sweep", str(SMOKE), "--workers", "2", "--out", str(out)]
 
