@@ -80,3 +80,23 @@ def test_joint_agents_takes_mpe2_simple_spread_through_supersuit_and_trains():
         return joint_agents_v0(ss.clip_reward_v0(ss.dtype_v0(env, np.float32), lower_bound=-5, upper_bound=5))
 
     assert _train_tiny(make_env, "cdn").num_timesteps >= 64
+
+
+@pytest.mark.parametrize("restore", [True, False])
+def test_supersuits_sb3_route_keeps_the_time_limit_only_with_the_restoring_wrapper(restore):
+    from stable_baselines3 import PPO
+
+    from sb3_macd.supersuit_compat import agents_vec_env
+
+    venv = agents_vec_env(parallel_env("navigation", n_agents=3, max_steps=5), 2, restore_truncation=restore)
+    assert venv.num_envs == 6  # an SB3 env per agent: 2 copies x 3 agents
+    venv.reset()
+    for _ in range(5):
+        _, _, dones, infos = venv.step(np.zeros(venv.num_envs, dtype=int))
+    assert dones.all() and all("terminal_observation" in info for info in infos)
+    if restore:  # nobody covered a landmark in 5 steps: the time limit ended every agent's episode
+        assert all(info["TimeLimit.truncated"] for info in infos)
+    else:
+        assert not any("TimeLimit.truncated" in info for info in infos)  # SuperSuit's own: SB3 cannot bootstrap
+    # SB3's tutorial route trains (no seed=: SuperSuit 3.11's ConcatVecEnv has no seed() for SB3 to call)
+    PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1).learn(96)
