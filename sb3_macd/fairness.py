@@ -9,24 +9,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from sb3_macd.methods import OWN_ALGO_SETTINGS, OWN_POLICY_SETTINGS
 from sb3_macd.training.config import DEFAULTS
 
-#: settings that only MACD-RL's filter and VAE read (the other methods ignore them)
-METHOD_POLICY_SETTINGS = {"tau", "edge_fn", "edge_threshold", "kl_norm", "detach_kl", "cognition_dim"}
-METHOD_ALGO_SETTINGS = {
-    "cd_coef",
-    "cd_kl_weight",
-    "comm_coef",
-    "target_kept_fraction",
-    "target_messages",
-    "lagrange_lr",
-    "lagrange_kp",
-    "tau_final",
-    "cost_through_kl",
-    "store_edge_noise",
-    "store_cognition_noise",
-    "separate_gate_clip",
-}
+#: settings that some method reads alone (MACD-RL's filter and VAE): the only ones two methods' configs may differ in
+METHOD_POLICY_SETTINGS, METHOD_ALGO_SETTINGS = OWN_POLICY_SETTINGS, OWN_ALGO_SETTINGS
 
 
 def recipe_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:

@@ -583,3 +583,32 @@ def test_tuned_model_is_the_shipped_configs_model_and_python_train_py_ends_by_it
     assert model.get_vec_normalize_env() is not None  # the config's reward normalisation
     for method in ("macd", "transfer", "none"):  # the default configs stop at 95% validation success
         assert load_config(CONFIG_DIR / f"navigation_{method}.yaml").stop_success == 0.95
+
+
+def test_a_new_method_is_one_record_and_one_config(tmp_path):
+    """DESIGN's change table: a Method registered and a config naming it train, table and keep the fairness rule."""
+    from sb3_macd import methods
+    from sb3_macd.fairness import recipe_differences
+    from sb3_macd.training import train
+
+    toy = methods.register(methods.Method("toy", "a toy method", "full", algo_settings=frozenset({"toy_weight"})))
+    try:
+        config = write_run_config_like(tmp_path, method="toy")
+        train(load_config(config), tmp_path / "run", progress=False)
+        assert MACDPPO.load(tmp_path / "run" / "model.zip").policy_kwargs["comm"] == "full"
+        assert methods.label("toy") == toy.label and "toy" in methods.COMM_BY_METHOD
+        base = yaml.safe_load(config.read_text())
+        transfer = {**base, "method": "transfer"}
+        own = {**base, "algo_kwargs": {**base["algo_kwargs"], "toy_weight": 1.0}}
+        assert recipe_differences(transfer, own) == []  # its own setting is not a difference of recipe
+    finally:
+        methods.unregister("toy")
+    assert "toy" not in methods.REGISTRY and "toy_weight" not in methods.OWN_ALGO_SETTINGS
+    with pytest.raises(ValueError, match="unknown method 'toy'"):
+        TrainConfig(method="toy")
+
+
+def write_run_config_like(folder, **changes):
+    from conftest import write_run_config
+
+    return write_run_config(folder, "toy.yaml", **changes)

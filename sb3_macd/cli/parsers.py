@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from sb3_macd.cli.common import OneLineErrorParser, add_team_flags, add_version_flag, positive_count, positive_int
+from sb3_macd.methods import REGISTRY
 from sb3_macd.seeds import EDGE_RULES, EVAL_SEED
 
 
@@ -16,9 +17,7 @@ def train_parser() -> argparse.ArgumentParser:
     add_version_flag(p)
     p.add_argument("--env", choices=["navigation", "predator_prey"], help="scenario (default: the config's, or navigation)")
     add_team_flags(p)
-    p.add_argument(
-        "--method", choices=["macd", "transfer", "full", "none"], help="macd = MACD-RL, transfer = TRANSFER baseline"
-    )
+    p.add_argument("--method", choices=list(REGISTRY), help="macd = MACD-RL, transfer = TRANSFER baseline (sb3_macd.methods)")
     p.add_argument("--timesteps", type=positive_count, help="total environment steps (team steps)")
     p.add_argument("--seed", type=int)
     p.add_argument("--n-envs", type=positive_int, help="teams stepped together")

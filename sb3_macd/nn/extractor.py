@@ -9,12 +9,11 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from sb3_macd.methods import COMM_MODES
 from sb3_macd.nn.cdn import CDNNoise, CDNOutput, CognitionDifferenceNetwork
 from sb3_macd.nn.entities import EntitySetEncoder
 from sb3_macd.nn.layers import mlp
 from sb3_macd.nn.scn import SoftCommunicationNetwork
-
-COMM_MODES = ("cdn", "range", "full", "none")
 
 
 class CommOutput(NamedTuple):

@@ -16,6 +16,8 @@ import numpy as np
 from sb3_macd.envs import SCENARIOS, scenario_class
 from sb3_macd.evaluation import EVAL_SEED, HIGHER_IS_BETTER, METRICS, EpisodeResults, welch_mark
 from sb3_macd.extras import require
+from sb3_macd.methods import REGISTRY
+from sb3_macd.methods import label as method_label
 from sb3_macd.runs import RunDir, atomic_write
 from sb3_macd.training import evaluate_saved_model
 from sb3_macd.visualize import FIGURE_SUFFIXES, check_output
@@ -165,7 +167,7 @@ COLUMNS = ("success", "steps", "reward", "messages")
 #: the ablation every communicating method is also marked against, when a sweep ran it
 NO_COMMUNICATION = "none"
 #: the methods as the tables name them
-LABELS = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all", "none": "no communication"}
+LABELS = {name: method.label for name, method in REGISTRY.items()}  # as registered when the module loaded
 
 
 def _table_row(team: str, runs_of: dict[str, list]) -> dict[str, Any]:
@@ -202,10 +204,10 @@ def _markdown_table(env: str, rows: list[dict[str, Any]], methods: list[str], ti
     header = list(dict.fromkeys(k for row in rows for k in row))
     shown = ["N" if env == "navigation" else "predators v preys"]
     for method in methods:
-        label = LABELS.get(method, method)
+        label = method_label(method)
         shown += [f"{label} success %", f"{label} steps", f"{label} reward", f"{label} messages"]
     marks = [k for k in header if k.endswith((f" vs {BASELINE}", f" vs {NO_COMMUNICATION}"))]
-    shown += [" vs ".join(LABELS.get(name, name) for name in k.split(" vs ")) for k in marks] + extra
+    shown += [" vs ".join(method_label(name) for name in k.split(" vs ")) for k in marks] + extra
     lines = [f"**{TABLES[env]}**", ""] if titles else []
     lines += ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
     for row in rows:

@@ -18,10 +18,12 @@ from typing import Any
 import yaml
 
 from sb3_macd.envs import SCENARIOS, scenario_class
+from sb3_macd.methods import COMM_BY_METHOD
 from sb3_macd.seeds import check_training_seed
 
 CONFIG_DIR = pathlib.Path(__file__).parents[1] / "configs"
-METHODS = {"macd": "cdn", "transfer": "range", "full": "full", "none": "none"}
+#: method name -> the network's communication mode (:mod:`sb3_macd.methods`, the one home of each method)
+METHODS = COMM_BY_METHOD
 #: The team-size argument of each scenario (what --n-agents, --curriculum and cross-N loading change).
 TEAM_SIZE_KEY = {name: cls.team_key for name, cls in SCENARIOS.items()}
 #: settings that are mappings: an override merges into them instead of replacing them

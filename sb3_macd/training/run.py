@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from sb3_macd import runs
 from sb3_macd.envs.vec import make_vec_env
 from sb3_macd.evaluation import results_table, run_episodes
+from sb3_macd.methods import label as method_label
 from sb3_macd.ppo import MACDPPO
 from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
@@ -281,12 +282,11 @@ def finish_run(
 
 def write_model_card(run_dir: pathlib.Path, config: TrainConfig, model: MACDPPO, record: dict, table: str) -> None:
     """``README.md`` in the run folder: what was trained, how, how well, and how to load it."""
-    method = {"macd": "MACD-RL", "transfer": "TRANSFER", "full": "attention over all agents", "none": "no communication"}
     kwargs = model.scenario_config["env_kwargs"]
     lines = [
         f"# {run_dir.name}",
         "",
-        f"**{method[config.method]}** on **{config.env}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
+        f"**{method_label(config.method)}** on **{config.env}** ({', '.join(f'{k}={v}' for k, v in kwargs.items())}),"
         f" trained by `train.py` (sb3-macd) for {record['timesteps']:,} steps in {record['wall_time_min']:.1f} min"
         f" ({record['machine']}).",
         "",
