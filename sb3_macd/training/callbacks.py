@@ -89,8 +89,9 @@ class ValidationEvaluation(BaseCallback):
         successes = self.model.ep_success_buffer  # SB3's, from the training episodes' info["is_success"]
         summary = {
             "timesteps": int(self.model.num_timesteps),
-            "wall_time": round(time.time() - self._t0, 1),
-            # minutes of wall-clock that produced this model, across curriculum stages and resumed segments
+            # seconds and minutes of wall-clock that produced this model, across curriculum stages and resumed
+            # segments (without a clock: this callback's own time)
+            "wall_time": round(60 * self.minutes() if self.minutes is not None else time.time() - self._t0, 1),
             "wall_time_min": round(self.minutes(), 2) if self.minutes is not None else None,
             "team_size": self.team_size,
             "success": float(result.success.mean()),
