@@ -246,19 +246,30 @@ def learning_curves_plot(curves: dict[str, list[dict[str, Any]]], path: str | pa
     import matplotlib.pyplot as plt
 
     path = check_output(path, FIGURE_SUFFIXES, "--plot")
+    from matplotlib.ticker import EngFormatter, MaxNLocator
+
     fig, (ax_success, ax_steps) = plt.subplots(1, 2, figsize=(11, 4.2))
     for label, rows in curves.items():
         steps = [r["timesteps"] for r in rows]
         ax_success.plot(steps, [100 * r["success"] for r in rows], marker=".", label=label)
         ax_steps.plot(steps, [r["steps"] for r in rows], marker=".", label=label)
+        # each team size (a curriculum stage) is marked where its evaluations start, with its N
+        for before, row in zip([None, *rows[:-1]], rows):
+            if row.get("team_size") is not None and (before is None or before.get("team_size") != row["team_size"]):
+                for ax in (ax_success, ax_steps):
+                    ax.axvline(row["timesteps"], color="0.8", lw=0.8, zorder=0)
+                ax_success.annotate(f"N={row['team_size']}", (row["timesteps"], 100), fontsize=7, color="0.4",
+                                    xytext=(2, -10), textcoords="offset points")  # fmt: skip
     ax_success.set_ylabel("evaluation success (%)")
     ax_steps.set_ylabel("evaluation episode length (steps)")
     for ax in (ax_success, ax_steps):
         ax.set_xlabel("timesteps")
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 1.5M, not 1500000 running into its neighbours
+        ax.xaxis.set_major_locator(MaxNLocator(6))
         ax.grid(alpha=0.3)
     ax_success.set_ylim(-2, 102)
     ax_success.legend(fontsize=8)
-    fig.suptitle("evaluation during training (validation seeds, deterministic)")
+    fig.suptitle("evaluation during training (validation seeds, deterministic; N: the team size evaluated)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
