@@ -231,9 +231,52 @@ def report(args: argparse.Namespace) -> None:
                     f"| {threshold.upper()} | {LABEL[method]} | {recipe} | {', '.join(str(s) for s, _ in rows)} | "
                     f"{per_seed} | {medians[recipe]:.1f} | {ratio} | {ends} |"
                 )
-    publish("time_to_quality", lines, write=not args.no_write, check=args.check)
+    publish("time_to_quality", lines + screen_lines(), write=not args.no_write, check=args.check)
     if not args.check and not args.no_write:
         plot(data, ratios)
+
+
+#: the levers probed one at a time (seed 0, MACD-RL, today's recipe with one change; the runs are stopped at a cap or
+#: by hand once they could no longer beat today's): what each changed
+SCREEN = {
+    "e2": "2 PPO epochs instead of 4",
+    "e2_nocur": "2 epochs and no curriculum (N=6 from the start)",
+    "lr2": "learning rate from 2e-3 (instead of 1e-3) decaying linearly over the budget",
+    "b512": "minibatch 512 instead of 1024 (twice the gradient steps, about the same update cost)",
+    "b256": "minibatch 256",
+}
+
+
+def screen_lines() -> list[str]:
+    """The screening table: per lever, when N=3 reached the curriculum's 80%, the best N=6 point, how it ended."""
+    lines = [
+        "",
+        "**Levers probed one at a time** before the candidate was chosen (MACD-RL, seed 0, today's recipe with the "
+        "one change named; validation every 100k steps; each stopped at its cap or by hand once it had fallen "
+        "behind; the `today` rows above are the reference). The machine also ran development work (test suites) "
+        "beside some of these runs, so their env-steps/s do not compare across rows. Every curve is kept in "
+        "`benchmarks/records/time_to_quality/screen/`.",
+        "",
+        "| lever | change | minutes to 80% at N=3 | best at N=6 (success / steps at minutes) | env-steps/s | ran |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, change in SCREEN.items():
+        run = read_run(RECORDS / "screen" / f"{name}_macd_s0", 6)
+        if run is None:
+            continue
+        small = [e for e in run["evals"] if e["team_size"] == 3]
+        switch = next((e for e in small if e["success"] >= 0.8), None)
+        best = max(run["final"], key=lambda e: (e["success"], -e["steps"])) if run["final"] else None
+        steps, minutes = run["training"].get("timesteps", 0), run["training"].get("wall_time_min", 0.0)
+        ended = {"max_minutes": "to its cap"}.get(run["training"].get("stopped_by"), "stopped by hand")
+        lines.append(
+            f"| `{name}` | {change} | {switch['wall_time_min']:.1f} | {fmt_point(best)} | {steps / (60 * minutes):,.0f} | "
+            f"{steps:,} steps, {minutes:.1f} min, {ended} |"
+            if switch
+            else f"| `{name}` | {change} | - | {fmt_point(best)} | {steps / (60 * minutes):,.0f} | {steps:,} steps, "
+            f"{minutes:.1f} min, {ended} |"
+        )
+    return lines
 
 
 def plot(data: dict, ratios: dict) -> None:
