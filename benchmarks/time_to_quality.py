@@ -279,24 +279,46 @@ def screen_lines() -> list[str]:
     return lines
 
 
+RECIPE_STYLE = {"today": {"color": "0.45", "ls": "--"}, "new": {"color": "tab:blue", "ls": "-"}}
+
+
 def plot(data: dict, ratios: dict) -> None:
+    """Per threshold, both recipes' validation curves against wall-clock minutes, one panel per method (T15: a row
+    of steps too), the threshold dotted; and today's minutes over the new minutes per method and threshold."""
+    targets = goals()
     for threshold in ("t6", "t15"):
-        with saved_figure(FIGURES / f"{threshold}_curves.png", 1, 2, figsize=(10, 3.8), sharey=True) as (_, axes):
-            for ax, method in zip(axes, METHODS):
-                for recipe, style in zip(RECIPES, ("--", "-")):
-                    for seed, r in data.get((threshold, recipe, method), []):
+        success, steps = targets[threshold]
+        rows = 1 if steps is None else 2
+        size = (10, 3.6 * rows)
+        with saved_figure(FIGURES / f"{threshold}_curves.png", rows, 2, figsize=size, sharex="col", squeeze=False) as (
+            fig,
+            axes,
+        ):
+            for column, method in enumerate(METHODS):
+                for recipe in RECIPES:
+                    for i, (_, r) in enumerate(data.get((threshold, recipe, method), [])):
                         xs = [e["wall_time_min"] for e in r["curve"]]
-                        ax.plot(xs, [100 * e["success"] for e in r["curve"]], style, label=f"{recipe}, seed {seed}")
-                ax.set_title(f"{LABEL[method]}, {threshold.upper()}", fontsize=9)
-                ax.set_xlabel("wall-clock minutes")
-                ax.grid(alpha=0.3)
-                ax.legend(fontsize=7)
-            axes[0].set_ylabel("validation success %")
+                        label = f"{recipe}" if i == 0 else None
+                        axes[0, column].plot(xs, [100 * e["success"] for e in r["curve"]], label=label, lw=1.2,
+                                             **RECIPE_STYLE[recipe])  # fmt: skip
+                        if rows == 2:
+                            axes[1, column].plot(xs, [e["steps"] for e in r["curve"]], lw=1.2, **RECIPE_STYLE[recipe])
+                axes[0, column].axhline(100 * success, color="tab:red", ls=":", lw=1)
+                axes[0, column].set_title(f"{LABEL[method]}, {threshold.upper()} (one line per seed)", fontsize=9)
+                axes[0, column].legend(fontsize=8)
+                if rows == 2:
+                    axes[1, column].axhline(steps, color="tab:red", ls=":", lw=1)
+                    axes[1, column].set_ylabel("validation steps")
+                axes[-1, column].set_xlabel("wall-clock minutes")
+                for ax in axes[:, column]:
+                    ax.grid(alpha=0.3)
+            axes[0, 0].set_ylabel("validation success %")
     if ratios:
         with saved_figure(FIGURES / "speedup.png", 1, 1, figsize=(5, 3.5)) as (_, ax):
             keys = sorted(ratios)
             ax.bar([f"{LABEL[m]}\n{t.upper()}" for t, m in keys], [ratios[k] for k in keys], color="tab:blue")
             ax.axhline(5, color="tab:red", ls="--", lw=1, label="target 5x")
+            ax.axhline(1, color="0.5", lw=0.8)
             ax.set_ylabel("today's minutes / new minutes (median)")
             ax.legend(fontsize=8)
 
