@@ -14,10 +14,10 @@ from stable_baselines3.common.logger import TensorBoardOutputFormat
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import obs_as_tensor
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 from torch.utils.tensorboard import SummaryWriter
 
 from sb3_macd.buffers import AgentRolloutBuffer, EdgeNoiseRolloutBuffer, per_agent_rewards, reward_scale
+from sb3_macd.envs.vec import check_normalisation, check_same_observation_width, env_obs_layout
 from sb3_macd.nn.cdn import CDNNoise
 from sb3_macd.policies import MACDPolicy
 from sb3_macd.serialization import read_data, safe_custom_objects
@@ -77,15 +77,15 @@ class MACDPPO(MACDUpdate, PPO):
     :param store_cognition_noise: keep the reparameterisation noise of the rollout's cognitions too and reuse it
         in the update. The SCN reads the sampled cognitions (eq. 12), so without it the update's policy sees
         other cognitions than the rollout's and PPO's ratio is off 1 at unchanged weights (a mean per-agent
-        ``|log-ratio|`` of 0.017 for the 7v2 model, benchmarks/RESULTS.md "ratio_at_rest"). Off by default for
-        now: the chains in progress were started without it (docs/DESIGN.md).
+        ``|log-ratio|`` of 0.017 for the 7v2 model, benchmarks/RESULTS.md "ratio_at_rest"). Off by default: the
+        shipped navigation models were trained without it; ``predator_prey_macd.yaml`` sets it.
     :param separate_gate_clip: clip the gradient of the CDN's map f (two scalars in the monotone f) to
         ``max_grad_norm`` on its own, and the rest of the network's as SB3 clips a whole policy. f's threshold is
         shared by every edge of the batch, so its straight-through gradient sums over them all: in the first 7v2
         updates its norm averaged 792 against 0.87 for TRANSFER's whole network, and one global clip scaled every
         other gradient by about 1/1,000, which with Adam gave updates 50 to 100 times TRANSFER's approx_kl
         (benchmarks/RESULTS.md "update_drift"). With it, the network's gradient is clipped as TRANSFER's is. Off by
-        default for now, as ``store_cognition_noise``.
+        default, as ``store_cognition_noise`` (and set with it in ``predator_prey_macd.yaml``).
     :param agent_objective: with per-agent ratios, the clipped objectives of a sample's agents are averaged
         (``"mean"``, MAPPO's) or added up (``"sum"``: the policy term then weighs as much against the value and
         entropy terms of the shared network as the joint ratio's does, whatever N)
@@ -117,15 +117,13 @@ class MACDPPO(MACDUpdate, PPO):
         agent_objective: str = "mean",
         **kwargs: Any,
     ) -> None:
-        _check_settings(ratio_mode, cd_coef, cd_kl_weight, comm_coef, lagrange_lr, target_kept_fraction, target_messages,
-                        tau_final, agent_objective)  # fmt: skip
+        _check_settings(ratio_mode, cd_coef, cd_kl_weight, comm_coef, lagrange_lr, tau_final, agent_objective)
+        _check_budget(target_kept_fraction, target_messages, lagrange_kp, store_edge_noise, store_cognition_noise)
         self.cd_coef = float(cd_coef)
         self.cd_kl_weight = float(cd_kl_weight)
         self.comm_coef = float(comm_coef)
         self.target_kept_fraction = None if target_kept_fraction is None else float(target_kept_fraction)
         self.lagrange_lr = float(lagrange_lr)
-        if not lagrange_kp >= 0:
-            raise ValueError(f"lagrange_kp must be >= 0, got {lagrange_kp}")
         self.lagrange_kp = float(lagrange_kp)
         self.target_messages = None if target_messages is None else float(target_messages)
         self.tau_final = None if tau_final is None else float(tau_final)
@@ -133,8 +131,6 @@ class MACDPPO(MACDUpdate, PPO):
         self.store_edge_noise = bool(store_edge_noise)
         self.store_cognition_noise = bool(store_cognition_noise)
         self.separate_gate_clip = bool(separate_gate_clip)
-        if self.store_cognition_noise and not self.store_edge_noise:
-            raise ValueError("store_cognition_noise=True needs store_edge_noise=True (the buffer keeps both or the edges)")
         self.agent_objective = agent_objective
         #: the Lagrange multiplier of the budget, target_kept_fraction or target_messages (saved with the model)
         self.lagrange_multiplier = 0.0
@@ -143,16 +139,7 @@ class MACDPPO(MACDUpdate, PPO):
         self._tau_initial: float | None = None
         #: what the model was trained on ({"env", "env_kwargs", "method", "stage"}), saved with it; set by train.py
         self.scenario_config: dict[str, Any] | None = None
-        policy_kwargs = dict(kwargs.pop("policy_kwargs", None) or {})
-        if _is_macd_policy(policy) and policy_kwargs.get("comm", "cdn") == "cdn":
-            # Recorded explicitly, so that load() can tell these models from those saved before f had a choice.
-            policy_kwargs.setdefault("edge_fn", "monotone")
-            policy_kwargs.setdefault("kl_norm", True)
-        if _is_macd_policy(policy):
-            # The current design, recorded explicitly (MACDPolicy's own defaults are the first design's).
-            policy_kwargs.setdefault("critic", "agent")
-            if "obs_layout" not in policy_kwargs:
-                policy_kwargs["obs_layout"] = env_obs_layout(env)
+        policy_kwargs = _current_design(policy, env, dict(kwargs.pop("policy_kwargs", None) or {}))
         critic = policy_kwargs.get("critic", "team") if _is_macd_policy(policy) else "team"
         if ratio_mode is None:
             ratio_mode = "agent" if critic == "agent" else "joint"
@@ -334,14 +321,47 @@ class MACDPPO(MACDUpdate, PPO):
         return super().load(path, env=env, device=device, custom_objects=objects, **kwargs)
 
 
+def _current_design(policy: Any, env: Any, policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """A new MACDPolicy's kwargs with the current design recorded explicitly (MACDPolicy's own defaults are the
+    first design's), so that ``load`` can tell these models from older ones: the monotone f on the normalised KL,
+    a value per agent, and the env's observation layout."""
+    if not _is_macd_policy(policy):
+        return policy_kwargs
+    if policy_kwargs.get("comm", "cdn") == "cdn":
+        policy_kwargs.setdefault("edge_fn", "monotone")
+        policy_kwargs.setdefault("kl_norm", True)
+    policy_kwargs.setdefault("critic", "agent")
+    if "obs_layout" not in policy_kwargs:
+        policy_kwargs["obs_layout"] = env_obs_layout(env)
+    return policy_kwargs
+
+
+def _check_budget(
+    target_kept_fraction: float | None,
+    target_messages: float | None,
+    lagrange_kp: float,
+    store_edge_noise: bool,
+    store_cognition_noise: bool,
+) -> None:
+    """The communication budget's settings and the stored noises, refused with a one-line ``ValueError``."""
+    if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
+        raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
+    if target_messages is not None and not target_messages > 0:
+        raise ValueError(f"target_messages must be > 0 or None, got {target_messages}")
+    if target_messages is not None and target_kept_fraction is not None:
+        raise ValueError("target_messages and target_kept_fraction are two budgets: set target_kept_fraction=None")
+    if not lagrange_kp >= 0:
+        raise ValueError(f"lagrange_kp must be >= 0, got {lagrange_kp}")
+    if store_cognition_noise and not store_edge_noise:
+        raise ValueError("store_cognition_noise=True needs store_edge_noise=True (the buffer keeps both or the edges)")
+
+
 def _check_settings(
     ratio_mode: str | None,
     cd_coef: float,
     cd_kl_weight: float,
     comm_coef: float,
     lagrange_lr: float,
-    target_kept_fraction: float | None,
-    target_messages: float | None,
     tau_final: float | None,
     agent_objective: str,
 ) -> None:
@@ -352,51 +372,11 @@ def _check_settings(
                         ("lagrange_lr", lagrange_lr)):  # fmt: skip
         if not value >= 0:
             raise ValueError(f"{name} must be >= 0, got {value}")
-    if target_kept_fraction is not None and not 0.0 <= target_kept_fraction <= 1.0:
-        raise ValueError(f"target_kept_fraction must be in [0, 1] or None, got {target_kept_fraction}")
-    if target_messages is not None and not target_messages > 0:
-        raise ValueError(f"target_messages must be > 0 or None, got {target_messages}")
-    if target_messages is not None and target_kept_fraction is not None:
-        raise ValueError("target_messages and target_kept_fraction are two budgets: set target_kept_fraction=None")
     if tau_final is not None and not tau_final > 0:
         raise ValueError(f"tau_final must be > 0 or None, got {tau_final}")
     if agent_objective not in ("mean", "sum"):
         raise ValueError(f"agent_objective must be 'mean' or 'sum', got {agent_objective!r}")
 
 
-def env_obs_layout(env: Any) -> dict[str, Any] | None:
-    """The JSON form of the env's observation layout (``make_vec_env``'s scenarios have one), or None."""
-    try:
-        layout = env.get_attr("obs_layout", [0])[0] if hasattr(env, "get_attr") else env.unwrapped.obs_layout
-    except (AttributeError, TypeError):
-        return None
-    return layout.to_json() if hasattr(layout, "to_json") else None
-
-
-def check_normalisation(env: Any) -> None:
-    """Refuse a ``VecNormalize`` that normalises the communication matrix: it must stay 0/1."""
-    while isinstance(env, VecEnvWrapper):
-        if isinstance(env, VecNormalize) and env.norm_obs and "comm" in (env.norm_obs_keys or []):
-            raise ValueError(
-                "VecNormalize must not normalise the 'comm' adjacency (it must stay 0/1): "
-                "use VecNormalize(env, norm_obs_keys=['obs']) or norm_obs=False"
-            )
-        env = env.venv
-
-
 def _is_macd_policy(policy: Any) -> bool:
     return policy == "MACDPolicy" or (isinstance(policy, type) and issubclass(policy, MACDPolicy))
-
-
-def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> None:
-    """A model runs at another team size N only with the same per-agent observation width D."""
-    if not (
-        isinstance(saved, spaces.Dict) and isinstance(given, spaces.Dict) and "obs" in saved.spaces and "obs" in given.spaces
-    ):
-        raise ValueError(f"expected joint Dict(obs, comm) observation spaces, got {saved} and {given}")
-    saved_d, given_d = saved["obs"].shape[-1], given["obs"].shape[-1]
-    if saved_d != given_d:
-        raise ValueError(
-            f"model expects per-agent observations of width {saved_d}, but the env gives {given_d}: "
-            "use the scenario and observation slots (k_* arguments) the model was trained with"
-        )

@@ -131,8 +131,8 @@ def test_masked_reconstruction_is_the_mean_over_visible_slots_per_kind(env_name,
     """The loss against a slot-by-slot reference loop: own features summed, then per kind each visible slot's
     squared error averaged over the visible slots; padding never counts; the same gradient."""
     from sb3_macd import make_vec_env
+    from sb3_macd.envs.vec import env_obs_layout
     from sb3_macd.nn.entities import masked_reconstruction_loss
-    from sb3_macd.ppo import env_obs_layout
 
     env = make_vec_env(env_name, 3, seed=0, **kwargs)
     layout = env_obs_layout(env)

@@ -180,3 +180,55 @@ def test_runs_are_never_tracked_as_a_folder_or_a_link():
         pytest.skip("git not installed")
     found = subprocess.run([git, "check-ignore", "-q", "--no-index", "runs"], cwd=ROOT.parent)
     assert found.returncode == 0, "runs (a folder or a link) is not ignored by .gitignore"
+
+
+#: sb3_macd's layers, lowest first: a module imports only from its own layer or below (type-only imports aside)
+LAYERS = [
+    {"version", "seeds", "extras", "methods", "signals"},
+    {"registration", "envs", "wrappers"},
+    {"supersuit_compat", "nn"},
+    {"communication", "buffers", "policies"},
+    {"serialization", "update"},
+    {"ppo"},
+    {"evaluation", "runs"},
+    {"visualize"},
+    {"training", "fairness"},
+    {"sweeps", "zoo"},
+    {"cli"},
+    {"__init__"},
+]
+
+
+def _imports(tree):
+    """The sb3_macd modules a file imports, leaving out ``if TYPE_CHECKING:`` blocks."""
+    import ast
+
+    skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+               for n in ast.walk(node)}  # fmt: skip
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_macd."):
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (a.name for a in node.names if a.name.startswith("sb3_macd."))
+
+
+def test_the_package_keeps_its_layers_and_its_sizes():
+    """No import of a higher layer from a lower one; no module over 400 lines, no function over 60 (ruff holds
+    the complexity at 12, ruff.toml)."""
+    import ast
+
+    layer = {name: i for i, names in enumerate(LAYERS) for name in names}
+    upward, large, long = [], [], []
+    for path in ROOT.rglob("*.py"):
+        rel = path.relative_to(ROOT)
+        text = path.read_text()
+        tree = ast.parse(text)
+        own = layer[rel.parts[0].removesuffix(".py")]
+        upward += [f"{rel} imports {m}" for m in _imports(tree) if layer[m.split(".")[1]] > own]
+        if len(text.splitlines()) > 400:
+            large.append(str(rel))
+        long += [f"{rel}:{n.name}" for n in ast.walk(tree)
+                 if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > 60]  # fmt: skip
+    assert (upward, large, long) == ([], [], [])

@@ -21,8 +21,9 @@ from sb3_macd.cli.common import (
 from sb3_macd.cli.parsers import train_parser
 from sb3_macd.envs import make_scenario
 from sb3_macd.extras import MissingExtraError, require
-from sb3_macd.runs import RunDir, checkpoint_run_dir, guarded_output
+from sb3_macd.runs import RunDir, checkpoint_run_dir
 from sb3_macd.seeds import check_training_seed
+from sb3_macd.signals import guarded_output
 from sb3_macd.training import TrainConfig, TrainingInterrupted, load_config, train
 from sb3_macd.training.run import resume_line
 

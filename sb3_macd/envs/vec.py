@@ -7,6 +7,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn
 
 from sb3_macd.envs import make_scenario
@@ -146,3 +148,40 @@ def make_vec_env(
     if render_mode not in (None, "rgb_array"):
         raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
     return MultiAgentVecEnv(make_scenario(name, n_envs=n_envs, seed=seed, **kwargs), render_mode=render_mode)
+
+
+# -- what a model checks of the env it is given ------------------------------------------------
+
+
+def env_obs_layout(env: Any) -> dict[str, Any] | None:
+    """The JSON form of the env's observation layout (``make_vec_env``'s scenarios have one), or None."""
+    try:
+        layout = env.get_attr("obs_layout", [0])[0] if hasattr(env, "get_attr") else env.unwrapped.obs_layout
+    except (AttributeError, TypeError):
+        return None
+    return layout.to_json() if hasattr(layout, "to_json") else None
+
+
+def check_normalisation(env: Any) -> None:
+    """Refuse a ``VecNormalize`` that normalises the communication matrix: it must stay 0/1."""
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, VecNormalize) and env.norm_obs and "comm" in (env.norm_obs_keys or []):
+            raise ValueError(
+                "VecNormalize must not normalise the 'comm' adjacency (it must stay 0/1): "
+                "use VecNormalize(env, norm_obs_keys=['obs']) or norm_obs=False"
+            )
+        env = env.venv
+
+
+def check_same_observation_width(saved: spaces.Space, given: spaces.Space) -> None:
+    """A model runs at another team size N only with the same per-agent observation width D."""
+    if not (
+        isinstance(saved, spaces.Dict) and isinstance(given, spaces.Dict) and "obs" in saved.spaces and "obs" in given.spaces
+    ):
+        raise ValueError(f"expected joint Dict(obs, comm) observation spaces, got {saved} and {given}")
+    saved_d, given_d = saved["obs"].shape[-1], given["obs"].shape[-1]
+    if saved_d != given_d:
+        raise ValueError(
+            f"model expects per-agent observations of width {saved_d}, but the env gives {given_d}: "
+            "use the scenario and observation slots (k_* arguments) the model was trained with"
+        )

@@ -19,8 +19,9 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from tqdm.auto import tqdm
 
 from sb3_macd.evaluation import run_episodes
-from sb3_macd.runs import RunDir, Segments, StopRequest, atomic_write, save_checkpoint
+from sb3_macd.runs import RunDir, Segments, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
+from sb3_macd.signals import StopRequest
 from sb3_macd.training.config import TrainConfig
 
 #: what a checkpoint records beside the model (the curriculum stage, the productive minutes)

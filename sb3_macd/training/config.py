@@ -155,6 +155,16 @@ class TrainConfig:
         scenario_class(self.env)  # raises for an unknown scenario
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; expected one of {sorted(METHODS)}")
+        self._validate_numbers()
+        self._validate_stops()
+        check_training_seed(self.seed, self.n_envs)
+        for name in ("coverage_bonus", "uncovered_penalty"):
+            if getattr(self, name) and self.env != "navigation":
+                raise ValueError(f"{name} applies to navigation only")
+        if self.curriculum is not None:
+            self.curriculum = _team_sizes(self.curriculum)
+
+    def _validate_numbers(self) -> None:
         for key in MERGED:
             if not isinstance(getattr(self, key), dict):
                 raise ValueError(f"{key} must be a mapping of names to values, got {getattr(self, key)!r}")
@@ -170,13 +180,6 @@ class TrainConfig:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
         if not isinstance(self.normalize_reward, bool):
             raise ValueError(f"normalize_reward must be true or false, got {self.normalize_reward!r}")
-        self._validate_stops()
-        check_training_seed(self.seed, self.n_envs)
-        for name in ("coverage_bonus", "uncovered_penalty"):
-            if getattr(self, name) and self.env != "navigation":
-                raise ValueError(f"{name} applies to navigation only")
-        if self.curriculum is not None:
-            self.curriculum = _team_sizes(self.curriculum)
 
     def _validate_stops(self) -> None:
         if self.stop_success is not None and not 0 < self.stop_success <= 1:

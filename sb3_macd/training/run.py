@@ -25,6 +25,7 @@ from sb3_macd.methods import label as method_label
 from sb3_macd.ppo import MACDPPO
 from sb3_macd.runs import RunDir, atomic_write, save_checkpoint
 from sb3_macd.seeds import VALIDATION_SEED
+from sb3_macd.signals import StopRequest
 from sb3_macd.training.callbacks import stage_callbacks
 from sb3_macd.training.config import TrainConfig, load_config
 from sb3_macd.training.models import (
@@ -139,7 +140,7 @@ def run_stage(
     run: PreparedRun,
     index: int,
     segments: runs.Segments,
-    stop: runs.StopRequest,
+    stop: StopRequest,
     progress: bool,
     on_evaluation: Any = None,
 ) -> str | None:
@@ -230,18 +231,9 @@ def train(
         if config_changes:
             segments.segment["config_changes"] = config_changes
             segments.update(model.num_timesteps)
-        stop = runs.StopRequest()
-        stopped_by = None
+        stop = StopRequest()
         with stop.installed():
-            for index in range(run.stage, len(run.sizes)):
-                ended = run_stage(run, index, segments, stop, progress, on_evaluation)
-                last_stage = index == len(run.sizes) - 1
-                if ended == "max_minutes":
-                    stopped_by = "max_minutes"
-                elif ended == "threshold" and last_stage:
-                    stopped_by = "stop_success"
-                if ended in ("max_minutes", "no_threshold", "nothing_left") or last_stage:
-                    break
+            stopped_by = run_stages(run, segments, stop, progress, on_evaluation)
             assert model.scenario_config is not None
             state = {"stage": model.scenario_config["stage"], "wall_time_min": round(segments.productive_minutes(), 2)}
             final = save_checkpoint(model, RunDir(run_dir).model_file, state)
@@ -251,6 +243,21 @@ def train(
         return final
     finally:
         lock.close()
+
+
+def run_stages(run: PreparedRun, segments: runs.Segments, stop: StopRequest, progress: bool, on_evaluation: Any) -> str | None:
+    """The curriculum's stages from the run's own, each until it moves on; what stopped the run early
+    (``"max_minutes"``, ``"stop_success"``) or None."""
+    for index in range(run.stage, len(run.sizes)):
+        ended = run_stage(run, index, segments, stop, progress, on_evaluation)
+        last_stage = index == len(run.sizes) - 1
+        if ended == "max_minutes":
+            return "max_minutes"
+        if ended == "threshold" and last_stage:
+            return "stop_success"
+        if ended in ("no_threshold", "nothing_left") or last_stage:
+            return None
+    return None
 
 
 def finish_run(
