@@ -100,3 +100,22 @@ def test_supersuits_sb3_route_keeps_the_time_limit_only_with_the_restoring_wrapp
         assert not any("TimeLimit.truncated" in info for info in infos)  # SuperSuit's own: SB3 cannot bootstrap
     # SB3's tutorial route trains (no seed=: SuperSuit 3.11's ConcatVecEnv has no seed() for SB3 to call)
     PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1).learn(96)
+
+
+def test_the_sb3_supersuit_baseline_trains_validates_and_acts_for_a_team(tmp_path):
+    import importlib.util
+    import json
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "sb3_supersuit.py"
+    spec = importlib.util.spec_from_file_location("sb3_supersuit", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    out = tmp_path / "run"
+    script.main(["run", "--team", "3", "--timesteps", "192", "--n-copies", "2", "--n-steps", "32", "--batch-size", "64",
+                 "--eval-freq", "64", "--eval-episodes", "2", "--max-steps", "20", "--out", str(out)])  # fmt: skip
+    rows = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert [r["timesteps"] for r in rows] == sorted({r["timesteps"] for r in rows}) and rows[0]["team_size"] == 3
+    assert json.loads((out / "training.json").read_text())["timesteps"] >= 192
+    scores = script.evaluate(str(out / "model.zip"), "navigation", 5, episodes=2, seed=0)  # any team size: per agent
+    assert 0 <= scores["success"] <= 100 and scores["steps"] <= 50
