@@ -126,3 +126,22 @@ def test_resume_refuses_a_checkpoint_with_only_a_pickled_normaliser(tmp_path):
     with pytest.raises(ValueError, match="pickle"):
         train(config, tmp_path / "run", resume=tmp_path / "ckpt.zip", progress=False)
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("name", ["navigation_n29_macd", "predator_prey_7v4_transfer"])
+def test_a_shipped_model_still_plays_the_episodes_its_record_holds(name):
+    """The shipped records (models/<name>.eval.json, evaluation seeds) still come out of the model: the first
+    episodes, step for step (the env's observation code changed since they were written)."""
+    import json
+    import pathlib
+
+    from sb3_macd.evaluation import run_episodes
+    from sb3_macd.training import load_saved_model
+
+    models = pathlib.Path(__file__).resolve().parents[1] / "models"
+    (record,) = json.loads((models / f"{name}.eval.json").read_text())
+    model, env, kwargs = load_saved_model(models / f"{name}.zip")
+    episodes = 8
+    result = run_episodes(model, env, record["env_kwargs"], episodes, seed=record["seed"])
+    assert result.steps.tolist() == record["episodes"]["steps"][:episodes]
+    np.testing.assert_allclose(result.reward, record["episodes"]["reward"][:episodes], rtol=1e-9)
