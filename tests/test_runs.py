@@ -184,7 +184,7 @@ def test_kill_9_at_any_moment_loses_at_most_a_checkpoint_interval(tmp_path, dela
     assert not list(out.rglob("*.tmp"))
     final = MACDPPO.load(out / "model.zip")
     assert total <= final.num_timesteps < total + 64  # the budget, to within one rollout (4 envs x 16 steps)
-    assert last < final.num_timesteps
+    assert last < final.num_timesteps or last >= total  # a kill after the budget's last checkpoint leaves none to do
     steps = [json.loads(line)["timesteps"] for line in (out / "evaluations.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps)), steps  # no evaluation twice
     record = json.loads((out / "training.json").read_text())
