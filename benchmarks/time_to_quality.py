@@ -231,9 +231,34 @@ def report(args: argparse.Namespace) -> None:
                     f"| {threshold.upper()} | {LABEL[method]} | {recipe} | {', '.join(str(s) for s, _ in rows)} | "
                     f"{per_seed} | {medians[recipe]:.1f} | {ratio} | {ends} |"
                 )
+    lines += verdict_lines(ratios, data)
     publish("time_to_quality", lines + screen_lines(), write=not args.no_write, check=args.check)
     if not args.check and not args.no_write:
         plot(data, ratios)
+
+
+def verdict_lines(ratios: dict, data: dict) -> list[str]:
+    """What the ratios decide: the candidate ships only if it is faster for both methods (one recipe for all), and
+    the issue's target is 5x for each method and threshold."""
+    if not ratios:
+        return []
+    shown = ", ".join(f"{LABEL[m]} {t.upper()} {r:.2f}x" for (t, m), r in sorted(ratios.items()))
+    faster = all(r > 1 for (t, _), r in ratios.items() if t == "t6")
+    missing = [f"{t.upper()} {LABEL[m]}" for t in ("t6", "t15") for m in METHODS if not data.get((t, "new", m))]
+    lines = [
+        "",
+        f"Today's median minutes over the new ones: {shown} (target: 5x each). "
+        + ("The candidate is faster for both methods at T6 and becomes the shipped recipe." if faster else
+           "The candidate is not faster for both methods at T6, so the shipped configs keep today's recipe "
+           "(with `stop_success: 0.95`, which changes no learning)."),
+    ]  # fmt: skip
+    if missing:
+        lines[-1] += f" Not run for the candidate: {', '.join(missing)} (it did not pass T6 first)."
+    lines[-1] += (
+        " The machine also ran development work (test suites) beside some runs, of both recipes; a seed's minutes "
+        "vary more between seeds than between recipes (the per-seed columns)."
+    )
+    return lines
 
 
 #: the levers probed one at a time (seed 0, MACD-RL, today's recipe with one change; the runs are stopped at a cap or
