@@ -10,12 +10,14 @@ the name the file gives, schedules are constants, the rest is dropped (SB3 recre
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
 import pathlib
 import re
 import zipfile
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -31,6 +33,17 @@ from sb3_macd.policies import MACDPolicy
 MAX_UNPACKED_BYTES = 1 << 30
 #: what reading a file that is not a model zip, or a damaged one, can raise
 READ_ERRORS = (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError, NotImplementedError)
+
+
+@contextlib.contextmanager
+def _readable(path: Any) -> Iterator[None]:
+    """Any failure to read ``path`` as a zip in the block, but a missing file, as one ``ValueError`` line."""
+    try:
+        yield
+    except FileNotFoundError:
+        raise
+    except READ_ERRORS as error:
+        raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
 
 
 def _open(path: str | os.PathLike | io.BufferedIOBase) -> zipfile.ZipFile:
@@ -55,13 +68,9 @@ def read_data(path: str | os.PathLike | io.BufferedIOBase) -> dict[str, Any]:
     :raises ValueError: when ``path`` is not a readable SB3 model zip
     """
     try:
-        with _open(path) as archive:
+        with _readable(path), _open(path) as archive:
             data = json.loads(archive.read("data"))
             archive.getinfo("policy.pth")
-    except FileNotFoundError:
-        raise
-    except READ_ERRORS as error:
-        raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
     finally:
         if isinstance(path, io.BufferedIOBase):
             path.seek(0)
@@ -96,15 +105,10 @@ def read_extra(path: str | os.PathLike, name: str) -> dict[str, Any] | None:
 
     :raises ValueError: when ``path`` is not a readable zip, or ``name`` in it is not a JSON object
     """
-    try:
-        with _open(path) as archive:
-            if name not in archive.namelist():
-                return None
-            value = json.loads(archive.read(name))
-    except FileNotFoundError:
-        raise
-    except READ_ERRORS as error:
-        raise ValueError(f"{path} is not a readable SB3 model zip ({type(error).__name__}: {error})") from None
+    with _readable(path), _open(path) as archive:
+        if name not in archive.namelist():
+            return None
+        value = json.loads(archive.read(name))
     if not isinstance(value, dict):
         raise ValueError(f"{path}: its {name} is not a JSON object")
     return value
