@@ -294,13 +294,9 @@ def screen_lines() -> list[str]:
         best = max(run["final"], key=lambda e: (e["success"], -e["steps"])) if run["final"] else None
         steps, minutes = run["training"].get("timesteps", 0), run["training"].get("wall_time_min", 0.0)
         ended = {"max_minutes": "to its cap"}.get(run["training"].get("stopped_by"), "stopped by hand")
-        lines.append(
-            f"| `{name}` | {change} | {switch['wall_time_min']:.1f} | {fmt_point(best)} | {steps / (60 * minutes):,.0f} | "
-            f"{steps:,} steps, {minutes:.1f} min, {ended} |"
-            if switch
-            else f"| `{name}` | {change} | - | {fmt_point(best)} | {steps / (60 * minutes):,.0f} | {steps:,} steps, "
-            f"{minutes:.1f} min, {ended} |"
-        )
+        to_80 = f"{switch['wall_time_min']:.1f}" if switch else "-"
+        ran = f"{steps:,} steps, {minutes:.1f} min, {ended}"
+        lines.append(f"| `{name}` | {change} | {to_80} | {fmt_point(best)} | {steps / (60 * minutes):,.0f} | {ran} |")
     return lines
 
 

@@ -123,10 +123,7 @@ def resolve_train_config(args: argparse.Namespace) -> TrainConfig:
             raise ValueError(
                 f"--curriculum takes comma-separated team sizes such as 3,6,10, got {args.curriculum!r}"
             ) from None
-    resolved = config.override(settings, team=team)
-    if args.resume:
-        check_resume_changes(args, resolved)
-    return resolved
+    return config.override(settings, team=team)
 
 
 #: settings a resume may change without --change-config: how the run is computed, not what it learns
@@ -149,13 +146,12 @@ def config_changes(before: TrainConfig, after: TrainConfig) -> dict[str, list[An
     return changes
 
 
-def check_resume_changes(args: argparse.Namespace, resolved: TrainConfig) -> None:
+def check_resume_changes(args: argparse.Namespace, resolved: TrainConfig) -> dict[str, list[Any]]:
     """A resume trains on its folder's ``config.yaml``: a flag that changes it is refused in one line, unless
-    ``--change-config`` asks for it (then ``args.config_changes`` goes into ``training.json``'s segment)."""
+    ``--change-config`` asks for it; returns the changes, for ``training.json``'s segment."""
     recorded = RunDir(checkpoint_run_dir(args.resume)).config_file
     if not recorded.is_file():
-        args.config_changes = {}
-        return
+        return {}
     changes = config_changes(TrainConfig.from_yaml(recorded), resolved)
     if changes and not args.change_config:
         listed = ", ".join(f"{k} {v[0]!r} -> {v[1]!r}" for k, v in changes.items())
@@ -163,9 +159,9 @@ def check_resume_changes(args: argparse.Namespace, resolved: TrainConfig) -> Non
             f"--resume continues the run as {recorded} says; these flags would change it: {listed} "
             "(pass --change-config to record the change, or start a new run with --init-from)"
         )
-    args.config_changes = changes
     if changes:
         print(f"changing the resumed run's config (recorded in training.json): {changes}")
+    return changes
 
 
 def run_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -184,6 +180,7 @@ def train_runs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int
     try:
         refuse_unused(parser, args, "to a single run (it is a --sweep / --tune flag)", dests(parser) - GRID_FLAGS)
         config = resolve_train_config(args)
+        changes = check_resume_changes(args, config) if args.resume else {}
         make_scenario(config.env, n_envs=1, **config.env_kwargs)  # bad scenario arguments fail here, at once
         for path in (args.resume, args.init_from):
             if path and not pathlib.Path(path).is_file():
@@ -221,7 +218,7 @@ def train_runs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int
                 verbose=args.verbose,
                 trusted=args.trust_model,
                 overwrite=args.overwrite,
-                config_changes=getattr(args, "config_changes", None) or None,
+                config_changes=changes or None,
             )
             print_training_summary(final)
     except TrainingInterrupted as stop:

@@ -45,7 +45,8 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> VecNormalize:
     return env
 
 
-def build_model(config: TrainConfig, env: Any, run_dir: pathlib.Path, device: str = "cpu", verbose: int = 0) -> MACDPPO:
+def build_model(config: TrainConfig, env: Any, run_dir: pathlib.Path | None, device: str = "cpu", verbose: int = 0) -> MACDPPO:
+    """The config's MACDPPO on ``env``, logging to ``run_dir/tb`` (no TensorBoard without a run folder)."""
     algo_kwargs, policy_kwargs = _config_kwargs(config)
     with _kwargs_errors():
         return _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs)
@@ -154,7 +155,7 @@ def _build(config, env, run_dir, device, verbose, algo_kwargs, policy_kwargs) ->
         env,
         policy_kwargs=policy_kwargs,
         seed=config.seed,
-        tensorboard_log=str(run_dir / "tb"),
+        tensorboard_log=str(run_dir / "tb") if run_dir is not None else None,
         verbose=verbose,
         device=device,
         **algo_kwargs,

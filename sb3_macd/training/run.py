@@ -29,8 +29,6 @@ from sb3_macd.signals import StopRequest
 from sb3_macd.training.callbacks import stage_callbacks
 from sb3_macd.training.config import TrainConfig, load_config
 from sb3_macd.training.models import (
-    _config_kwargs,
-    _kwargs_errors,
     build_model,
     load_scenario_config,
     reseed_segment,
@@ -83,11 +81,9 @@ def tuned_model(
     >>> model.learn(50_000)  # doctest: +SKIP
     """
     config = load_config(None, env=env, method=method).override({"seed": int(seed)}, team=team or None)
-    venv = training_env(config, config.stage_kwargs(None))
-    algo_kwargs, policy_kwargs = _config_kwargs(config)
-    with _kwargs_errors():
-        return MACDPPO("MACDPolicy", venv, policy_kwargs=policy_kwargs, seed=config.seed, tensorboard_log=tensorboard_log,
-                       **algo_kwargs)  # fmt: skip
+    model = build_model(config, training_env(config, config.stage_kwargs(None)), run_dir=None)
+    model.tensorboard_log = tensorboard_log
+    return model
 
 
 def prepare_run(
